@@ -1,4 +1,5 @@
-r"""Acquisition functions from BoTorch by name, optimized with ``optimize_acqf``."""
+r"""Acquisition functions from BoTorch by name, optimized with ``optimize_acqf``; Thompson
+sampling for noisy objectives."""
 
 from stormbo.acquisition.factory import (
     ACQUISITIONS,
@@ -6,5 +7,6 @@ from stormbo.acquisition.factory import (
     make_acquisition,
     optimize_acquisition,
 )
+from stormbo.acquisition.thompson import thompson_sampling
 
-__all__ = ["ACQUISITIONS", "default_acquisition", "make_acquisition", "optimize_acquisition"]
+__all__ = ["ACQUISITIONS", "default_acquisition", "make_acquisition", "optimize_acquisition", "thompson_sampling"]

@@ -21,6 +21,9 @@ negated (transformed) performance.
 
 from __future__ import annotations
 
+import logging
+import warnings
+
 import torch
 from botorch.acquisition import (
     AcquisitionFunction,
@@ -35,6 +38,8 @@ from botorch.models.model import Model
 from botorch.optim import optimize_acqf
 from botorch.sampling import SobolQMCNormalSampler
 from torch import Tensor
+
+logger = logging.getLogger(__name__)
 
 ACQUISITIONS = {
     "logei": (LogExpectedImprovement, "analytic"),
@@ -110,11 +115,24 @@ def optimize_acquisition(
 
     Returns:
         ``q x d`` candidates and the acquisition value.
+
+    Warnings: when L-BFGS-B stops on an ``ABNORMAL`` line search in its restarts,
+    ``optimize_acqf`` warns and tries again from new initial conditions (and warns
+    again if that fails too). Either way it returns the best point its restarts reached,
+    which is what is used here, so those warnings are logged at DEBUG level instead
+    (``logging.getLogger("stormbo.acquisition.factory")``); any other warning is
+    re-emitted. They are frequent on the flat LogEI of a 1-D storm-ensemble problem.
     """
-    with torch.random.fork_rng():
+    with torch.random.fork_rng(), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         torch.manual_seed(seed)
         candidates, value = optimize_acqf(
             acq_function, bounds=bounds, q=q, num_restarts=num_restarts, raw_samples=raw_samples,
             options={"seed": seed},
         )
+    for w in caught:
+        if issubclass(w.category, RuntimeWarning) and str(w.message).startswith("Optimization failed"):
+            logger.debug("optimize_acqf: %s", w.message)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return candidates.detach(), value.detach()

@@ -25,7 +25,7 @@ from botorch.exceptions.errors import ModelFittingError
 from botorch.exceptions.warnings import OptimizationWarning
 from botorch.fit import fit_gpytorch_mll
 from botorch.models import SingleTaskGP
-from botorch.models.transforms.input import Normalize
+from botorch.models.transforms.input import InputTransform, Normalize, Warp
 from botorch.models.transforms.outcome import Standardize
 from botorch.posteriors import Posterior
 from gpytorch.constraints import GreaterThan
@@ -33,6 +33,7 @@ from gpytorch.kernels import RBFKernel, ScaleKernel
 from gpytorch.likelihoods import GaussianLikelihood
 from gpytorch.means import ConstantMean
 from gpytorch.mlls import ExactMarginalLogLikelihood
+from gpytorch.priors import LogNormalPrior
 from gpytorch.settings import cholesky_jitter
 from linear_operator.utils.errors import NotPSDError
 from linear_operator.utils.warnings import NumericalWarning
@@ -147,6 +148,27 @@ def make_covar_module(d: int, ard: bool) -> ScaleKernel:
     covar = ScaleKernel(base)
     covar.outputscale = 1.0
     return covar
+
+
+def make_input_transform(d: int, bounds: Tensor, warping: bool) -> InputTransform:
+    r"""``Normalize`` to the unit cube with ``bounds``; with ``warping``, BoTorch's learned
+    Kumaraswamy-CDF ``Warp`` of every input instead (it normalizes with ``bounds`` first).
+
+    The warp makes a stationary kernel non-stationary: ``x -> 1 - (1 - x^a)^b`` stretches
+    the part of the range where the function changes fast. Its concentrations ``a, b``
+    have BoTorch's ``LogNormal(0, 0.75^0.5)`` priors (median 1: no warp), and are fitted
+    with the other hyperparameters. Used by the UQ experiment, where the performance
+    falls from 2.4 to 1.0 over the first 16% of the valve range and is flat after it.
+    """
+    if not warping:
+        return Normalize(d=d, bounds=bounds)
+    return Warp(
+        d=d,
+        indices=list(range(d)),
+        bounds=bounds,
+        concentration1_prior=LogNormalPrior(0.0, 0.75**0.5),
+        concentration0_prior=LogNormalPrior(0.0, 0.75**0.5),
+    )
 
 
 @contextlib.contextmanager
@@ -264,7 +286,9 @@ class HomoscedasticGP(SingleTaskGP):
     ``sigma_n^2``) maximize the exact log marginal likelihood (L-BFGS-B, no priors); the
     noise variance is kept above ``1e-6`` in standardized units. ARD (one lengthscale
     per input) is on by default: the design spaces of stormbo have up to 11 valves of
-    unequal influence.
+    unequal influence. ``input_warping=True`` replaces ``Normalize`` by a learned
+    Kumaraswamy warp of the inputs (``make_input_transform``; its two concentrations per
+    input then carry BoTorch's log-normal priors).
 
     Example:
         >>> gp = HomoscedasticGP(train_X, train_Y).fit()
@@ -276,6 +300,7 @@ class HomoscedasticGP(SingleTaskGP):
         bounds: Optional ``2 x d`` bounds of the design space used by ``Normalize``.
             Default: the range of ``train_X``.
         ard: One lengthscale per input dimension (default) or a single shared one.
+        input_warping: Learn a Kumaraswamy warp of each input (default: off).
         seed: Seed of torch's RNG during ``fit`` (restored afterwards), so that the same
             seed gives the same model. ``fit`` runs on one torch thread (see
             ``fitting_context``).
@@ -293,6 +318,7 @@ class HomoscedasticGP(SingleTaskGP):
         train_Y: Tensor,
         bounds: Tensor | None = None,
         ard: bool = True,
+        input_warping: bool = False,
         seed: int = 0,
     ) -> None:
         train_X, train_Y, bounds = validate_train_data(train_X, train_Y, bounds)
@@ -306,10 +332,11 @@ class HomoscedasticGP(SingleTaskGP):
             covar_module=make_covar_module(d, ard),
             mean_module=ConstantMean(),
             outcome_transform=Standardize(m=1),
-            input_transform=Normalize(d=d, bounds=bounds),
+            input_transform=make_input_transform(d, bounds, input_warping),
         )
         self.bounds = bounds
         self.ard = ard
+        self.input_warping = bool(input_warping)
         self.seed = int(seed)
         self.fit_jitter_: float | None = None
 

@@ -52,7 +52,8 @@ import numpy as np
 import torch
 from torch.quasirandom import SobolEngine
 
-from stormbo.acquisition import ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition
+from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition,
+                                 thompson_sampling)
 from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
 from stormbo.optim.base import Evaluations, Optimizer
 
@@ -86,7 +87,8 @@ class BayesianOptimization(Optimizer):
         n_init: Size of the initial Sobol design.
         model: ``"gp"`` (homoscedastic) or ``"mlhgp"`` (most likely heteroscedastic).
         acquisition: A name from :data:`stormbo.acquisition.ACQUISITIONS` (default:
-            ``logei`` for ``q = 1``, ``qlogei`` for batches).
+            ``logei`` for ``q = 1``, ``qlogei`` for batches), or ``"ts"``: Thompson
+            sampling (:func:`stormbo.acquisition.thompson_sampling`), for noisy objectives.
         q: Decisions proposed (and simulated in parallel) per iteration.
         transform: Outcome transform: ``"rank"`` (default), ``"log"`` or ``"none"``.
         num_restarts: L-BFGS-B restarts of the acquisition optimization.
@@ -128,9 +130,9 @@ class BayesianOptimization(Optimizer):
         if not isinstance(n_init, int) or not 2 <= n_init <= self.budget:
             raise ValueError(f"n_init must be an integer in [2, budget={self.budget}], got {n_init!r}")
         acquisition = (acquisition or default_acquisition(q)).lower()
-        if acquisition not in ACQUISITIONS:
-            raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}")
-        if q > 1 and ACQUISITIONS[acquisition][1] == "analytic":
+        if acquisition not in ACQUISITIONS and acquisition != "ts":
+            raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}, ts")
+        if q > 1 and acquisition != "ts" and ACQUISITIONS[acquisition][1] == "analytic":
             raise ValueError(f"{acquisition} is analytic (q = 1 only); use q{acquisition} for q = {q}")
         self.n_init, self.model, self.acquisition, self.q = n_init, model, acquisition, q
         self.transform = transform
@@ -162,8 +164,11 @@ class BayesianOptimization(Optimizer):
         r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``)."""
         seed = self._seed(iteration)
         model, train_X, train_Y = self.fit(X, y, seed)
-        acq = make_acquisition(self.acquisition, model, train_X, train_Y, q=q, mc_samples=self.mc_samples, seed=seed)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
+        if self.acquisition == "ts":
+            candidates = thompson_sampling(model, bounds, q=q, seed=seed).numpy()
+            return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
+        acq = make_acquisition(self.acquisition, model, train_X, train_Y, q=q, mc_samples=self.mc_samples, seed=seed)
         candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
                                              raw_samples=self.raw_samples, seed=seed)
         candidates = candidates.numpy()

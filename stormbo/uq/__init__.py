@@ -16,8 +16,8 @@ from stormbo.uq.experiment import (
     plot_uq,
     predict,
     risk_aware,
+    read_uq,
     run_uq,
-    select_passes,
     uniform_samples,
     uq_metrics,
     valve_grid,
@@ -25,6 +25,6 @@ from stormbo.uq.experiment import (
 
 __all__ = [
     "RiskAwareRecommendation", "UQConfig", "UQResult", "bo_samples", "empirical_outcomes", "empirical_summary",
-    "fit_model", "model_recommendation", "noise_dependence", "plot_uq", "predict", "risk_aware", "run_uq", "select_passes",
+    "fit_model", "model_recommendation", "noise_dependence", "plot_uq", "predict", "read_uq", "risk_aware", "run_uq",
     "uniform_samples", "uq_metrics", "valve_grid",
 ]

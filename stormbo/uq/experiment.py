@@ -9,11 +9,11 @@ surrogate learns that spread from 200 noisy evaluations:
    (in parallel, cached in ``DIR/empirical_outcomes.csv``): the mean and std of the
    performance per position (``std`` over the storms, i.e. of the uniform draw).
 2. **Samples**: BO with the MLH-GP (``budget`` evaluations, one random storm each,
-   LogEI, no outcome transform) and ``n_uniform`` uniform valve positions (one random
-   storm each).
+   Thompson sampling, no outcome transform) and ``n_uniform``
+   uniform valve positions (one random storm each).
 3. **Models**: ``HomoscedasticGP`` ("gp") and ``MostLikelyHeteroscedasticGP``
-   ("mlhgp", its number of passes of Algorithm 2 chosen by cross-validation on the
-   samples: :func:`select_passes`) fitted to each sample set. For every (model, sampling):
+   ("mlhgp", Algorithm 2 run to convergence), both with a learned input warp
+   (``input_warping``), fitted to each sample set. For every (model, sampling):
 
    - ``std_error = mean_v |sigma_model(v) - s(v)| / mean_v s(v)``, with
      ``sigma_model = sqrt(noise_variance)`` the predicted noise std and ``s`` the
@@ -139,11 +139,12 @@ def bo_samples(env, budget: int = 200, seed: int = 0, n_init: int = 5, q: int = 
                model_options: dict | None = None, progress=None):
     r"""BO with the MLH-GP on the noisy objective: one random storm per evaluation.
 
-    ``BayesianOptimization(env, budget, seed, model="mlhgp", acquisition="logei",
-    transform="none")`` (``qlogei`` for ``q > 1``). LogEI, not qLogNEI: at n = 200 one
-    qLogNEI optimization took 17-38 s here against 0.5 s, i.e. over an hour for the run.
-    No transform: the performance lies in [1, e^2] and its scale is what is modelled.
-    The env's storm draws are reset to ``seed`` first.
+    ``BayesianOptimization(env, budget, seed, model="mlhgp", acquisition="ts",
+    transform="none", deduplicate=False)``: Thompson sampling, since the EI forms fail
+    on this noisy objective (see :mod:`stormbo.acquisition.thompson`) and qLogNEI took
+    5-9 s per iteration at n = 200 here (over 20 minutes for the run). No transform: the
+    performance lies in [1, e^2] and its scale is what is modelled. Repeats are allowed
+    (a repeat is a new storm). The env's storm draws are reset to ``seed`` first.
 
     Returns:
         ``(X, y, storms, result)``: ``budget x 1`` valves, ``budget`` performances, the
@@ -153,7 +154,7 @@ def bo_samples(env, budget: int = 200, seed: int = 0, n_init: int = 5, q: int = 
 
     env.reset(seed)
     optimizer = BayesianOptimization(env, budget=budget, seed=seed, n_init=n_init, model="mlhgp",
-                                     acquisition="logei" if q == 1 else "qlogei", q=q, transform="none",
+                                     acquisition="ts", q=q, transform="none",
                                      model_options=model_options, deduplicate=False, progress=progress)
     result = optimizer.run()
     storms = np.asarray(env.drawn, dtype=np.int64)
@@ -187,7 +188,8 @@ def uniform_samples(env, n: int = 200, seed: int = 0):
 def fit_model(name: str, train_X, train_Y, seed: int = 0, **options):
     r"""``HomoscedasticGP`` ("gp") or ``MostLikelyHeteroscedasticGP`` ("mlhgp") fitted to
     ``train_X`` (``n x 1`` valves in [0, 1]) and ``train_Y`` (``n`` or ``n x 1``
-    performances, original orientation and units)."""
+    performances, original orientation and units); ``options`` go to the model (e.g.
+    ``input_warping=True``, ``max_iter``)."""
     import torch
 
     from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
@@ -199,50 +201,6 @@ def fit_model(name: str, train_X, train_Y, seed: int = 0, **options):
     Y = torch.tensor(np.array(train_Y, dtype=np.float64).reshape(-1, 1), dtype=torch.double)
     bounds = torch.tensor([[0.0] * X.shape[1], [1.0] * X.shape[1]], dtype=torch.double)
     return classes[name](X, Y, bounds=bounds, seed=seed, **options).fit()
-
-
-def select_passes(train_X, train_Y, candidates=(1, 2, 3, 5, 10), folds: int = 5, seed: int = 0):
-    r"""Number of Algorithm-2 passes (``max_iter``) of the MLH-GP, chosen by ``folds``-fold
-    cross-validation on the samples alone (never the empirical truth).
-
-    Why: on this scenario Algorithm 2 does not converge. Its passes oscillate (largest
-    change of ``log r`` at the training points 1.4, 1.2, 1.3, 1.4, 1.4, 3.3, ... on 200
-    uniform samples, never below ``tol``), and after a few passes the mean flattens and
-    the noise at the closed valve runs away (predicted noise std 2.1 at ``v = 0`` after
-    10 passes, empirical 0.16): the steep drop of the mean near ``v = 0`` is explained as
-    noise, which a stationary kernel prefers. The pass count with the best held-out
-    negative log predictive density (Gaussian, predictive mean and std) is kept.
-
-    Args:
-        train_X: ``n x 1`` valves.
-        train_Y: ``n`` performances.
-        candidates: ``max_iter`` values to compare.
-        folds: Cross-validation folds (assigned by a permutation seeded with ``seed``).
-        seed: Seed of the folds and of the fits.
-
-    Returns:
-        ``(best, {max_iter: mean held-out NLPD})``.
-    """
-    X = np.array(train_X, dtype=np.float64).reshape(len(train_Y), -1)
-    y = np.array(train_Y, dtype=np.float64).reshape(-1)
-    candidates = tuple(int(c) for c in candidates)
-    if not candidates or min(candidates) < 1:
-        raise ValueError(f"candidates must be positive pass counts, got {candidates!r}")
-    if len(candidates) == 1:
-        return candidates[0], {}
-    fold = np.random.default_rng(np.random.SeedSequence([seed, 3])).permutation(len(y)) % folds
-    scores = {}
-    for passes in candidates:
-        total = 0.0
-        for k in range(folds):
-            train, test = fold != k, fold == k
-            model = fit_model("mlhgp", X[train], y[train], seed=seed, max_iter=passes)
-            p = predict(model, X[test, 0])
-            mu, sd = p["mean"].to_numpy(), np.maximum(p["std"].to_numpy(), 1e-12)
-            total += float(np.sum(0.5 * np.log(2 * np.pi * sd**2) + 0.5 * ((y[test] - mu) / sd) ** 2))
-        scores[passes] = total / len(y)
-    best = min(scores, key=lambda c: (scores[c], c))
-    return best, scores
 
 
 def predict(model, valves: np.ndarray) -> pd.DataFrame:
@@ -430,11 +388,14 @@ class UQConfig:
         n_uniform: Uniform samples (the paper: 200).
         seed: Seed of BO, the uniform positions, the storm draws and the model fits.
         n_init: BO's initial Sobol design.
-        q: BO batch size (``q > 1`` uses qLogEI and simulates ``q`` at a time).
-        model_options: Options of the MLH-GP inside BO (default ``{"max_iter": 2}``: see
-            :func:`select_passes`; 2 is what cross-validation picks on BO's samples).
-        mlhgp_passes: Candidate pass counts of the MLH-GPs fitted to the samples, chosen
-            by :func:`select_passes` (one value: fixed).
+        q: BO batch size (``q`` Thompson draws per iteration, simulated in parallel).
+        model_options: Options of the MLH-GP inside BO (default ``{"input_warping": True,
+            "max_iter": 3}``: three passes of Algorithm 2 per iteration keep the 200
+            iterations within minutes; the final models run it to convergence).
+        input_warping: Learned input warp of the final GP and MLH-GP (default on: the
+            mean falls steeply over the first 16% of the range and is flat after it;
+            without the warp both models take that drop for noise, see
+            :class:`~stormbo.models.MostLikelyHeteroscedasticGP`).
         quantile: Upper quantile of the risk-aware recommendation.
         tolerance: Share of the inflow allowed to flood or exceed (0: none).
     """
@@ -445,8 +406,8 @@ class UQConfig:
     seed: int = 0
     n_init: int = 5
     q: int = 1
-    model_options: dict = field(default_factory=lambda: {"max_iter": 2})
-    mlhgp_passes: tuple = (1, 2, 3, 5, 10)
+    model_options: dict = field(default_factory=lambda: {"input_warping": True, "max_iter": 3})
+    input_warping: bool = True
     quantile: float = 0.95
     tolerance: float = 0.0
 
@@ -462,9 +423,8 @@ class UQConfig:
         if not 2 <= self.n_init <= self.budget:
             raise ValueError(f"n_init must be in [2, budget={self.budget}], got {self.n_init}")
         valve_grid(self.n_valves)
-        passes = tuple(self.mlhgp_passes)
-        if not passes or any(isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 1 for p in passes):
-            raise ValueError(f"mlhgp_passes must be positive integers, got {self.mlhgp_passes!r}")
+        if not isinstance(self.input_warping, bool):
+            raise ValueError(f"input_warping must be True or False, got {self.input_warping!r}")
         if not 0.5 <= self.quantile < 1.0:
             raise ValueError(f"quantile must be in [0.5, 1), got {self.quantile!r}")
         return self
@@ -485,7 +445,7 @@ class UQResult:
         recommendation: :func:`risk_aware` on the empirical outcomes.
         model_recommendation: :func:`model_recommendation` of the MLH-GP fitted to the BO samples.
         seconds: Wall time of each stage.
-        mlhgp_passes: ``{sampling: {"max_iter": chosen, "cv_nlpd": {candidate: score}}}``.
+        fits: ``{sampling: {"passes": n, "converged": bool}}`` of the final MLH-GPs.
     """
 
     valves: np.ndarray
@@ -498,7 +458,7 @@ class UQResult:
     recommendation: RiskAwareRecommendation
     model_recommendation: dict
     seconds: dict
-    mlhgp_passes: dict = field(default_factory=dict)
+    fits: dict = field(default_factory=dict)
 
 
 def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = None,
@@ -560,18 +520,20 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
         samples = {"bo": _samples_frame(X_bo, storms_bo, y_bo), "uniform": _samples_frame(X_u, storms_u, y_u)}
 
         t0 = time.perf_counter()
-        predictions, rows, passes = {}, [], {}
+        predictions, rows, fits = {}, [], {}
         for sampling in SAMPLINGS:
             frame = samples[sampling]
             X, y = frame[["valve"]].to_numpy(), frame["y"].to_numpy()
-            best, scores = select_passes(X, y, config.mlhgp_passes, seed=config.seed)
-            passes[sampling] = {"max_iter": best, "cv_nlpd": {str(k): v for k, v in scores.items()}}
-            if log:
-                log(f"MLH-GP on {sampling} samples: {best} passes of Algorithm 2 (held-out NLPD "
-                    + ", ".join(f"{k}: {v:.3f}" for k, v in scores.items()) + ")")
             for model_name in MODELS:
-                options = {"max_iter": best} if model_name == "mlhgp" else {}
-                model = fit_model(model_name, X, y, seed=config.seed, **options)
+                model = fit_model(model_name, X, y, seed=config.seed, input_warping=config.input_warping)
+                if model_name == "mlhgp":
+                    fits[sampling] = {"passes": model.n_iterations_, "converged": model.converged_,
+                                      "changes": model.convergence_history_}
+                    if log:
+                        log(f"MLH-GP on {sampling} samples: Algorithm 2 "
+                            f"{'converged' if model.converged_ else 'did not converge'} in {model.n_iterations_} "
+                            "passes (largest change of log r: "
+                            + ", ".join(f"{c:.2f}" for c in model.convergence_history_) + ")")
                 prediction = predict(model, valves)
                 predictions[(model_name, sampling)] = prediction
                 rows.append({"model": model_name, "sampling": sampling, **uq_metrics(prediction, outcomes)})
@@ -588,13 +550,49 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
             f"{by_model['empirical_quantile']:.4f}, meeting the objective under {by_model['storms_met']} of "
             f"{by_model['n_storms']} storms).")
         result = UQResult(valves, outcomes, empirical, samples, predictions, metrics, noise, recommendation,
-                          by_model, seconds, passes)
+                          by_model, seconds, fits)
         if out is not None:
             _write_outputs(out, result, config, env)
         return result
     finally:
         if own:
             env.close()
+
+
+def read_uq(out: str | Path) -> UQResult:
+    r"""The :class:`UQResult` of a finished :func:`run_uq` read back from its directory.
+
+    Everything comes from the plain files ``run_uq`` wrote (``empirical_outcomes.csv``,
+    ``samples_*.csv``, ``predictions.csv``, ``metrics.csv``, ``uq.json``); nothing is
+    simulated or fitted, so a figure or a table of a 20-minute run is redrawn in a
+    second, e.g. by the uncertainty notebook.
+
+    Args:
+        out: The ``out`` directory of a finished ``run_uq``.
+
+    Returns:
+        The result; ``empirical`` is recomputed from the outcomes (as ``run_uq`` does).
+
+    Raises:
+        FileNotFoundError: naming the first missing file.
+    """
+    out = Path(out)
+    names = ["uq.json", "empirical_outcomes.csv", "samples_uniform.csv", "samples_bo.csv", "predictions.csv",
+             "metrics.csv"]
+    for name in names:
+        if not (out / name).exists():
+            raise FileNotFoundError(f"{out / name} is missing: is {out} the output of a finished `stormbo uq`?")
+    summary = json.loads((out / "uq.json").read_text())
+    header, table = read_table(out / "empirical_outcomes.csv")
+    valves, outcomes = table[:, 0], table[:, 1:]
+    samples = {s: pd.read_csv(out / f"samples_{s}.csv") for s in SAMPLINGS}
+    frame = pd.read_csv(out / "predictions.csv")
+    predictions = {(m, s): g.drop(columns=["model", "sampling"]).reset_index(drop=True)
+                   for (m, s), g in frame.groupby(["model", "sampling"], sort=False)}
+    recommendation = RiskAwareRecommendation(**summary["recommendation"])
+    return UQResult(valves, outcomes, empirical_summary(valves, outcomes), samples, predictions,
+                    pd.read_csv(out / "metrics.csv"), summary["noise"], recommendation,
+                    recommendation.extra.get("mlhgp_bo", {}), summary["seconds"], summary.get("mlhgp_fits", {}))
 
 
 # --- the figure -----------------------------------------------------------------------------
@@ -699,7 +697,7 @@ def _write_outputs(out: Path, result: UQResult, config: UQConfig, env):
     result.metrics.to_csv(out / "metrics.csv", index=False)
     (out / "recommendation.txt").write_text(result.recommendation.text + "\n")
     summary = {"config": asdict(config), "scenario": repr(env), "objective": repr(env.objective),
-               "seconds": result.seconds, "noise": result.noise, "mlhgp_passes": result.mlhgp_passes,
+               "seconds": result.seconds, "noise": result.noise, "mlhgp_fits": result.fits,
                "recommendation": {k: v for k, v in asdict(result.recommendation).items()},
                "metrics": result.metrics.to_dict(orient="records")}
     (out / "uq.json").write_text(json.dumps(summary, indent=2))

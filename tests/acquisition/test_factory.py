@@ -56,3 +56,54 @@ def test_bad_names_and_batch_sizes(data):
         make_acquisition("ucb", model, train_X, train_Y)
     with pytest.raises(ValueError, match="logei is analytic .* use qlogei"):
         make_acquisition("LogEI", model, train_X, train_Y, q=2)
+
+
+def test_restart_warnings_are_logged_and_others_re_emitted(data, monkeypatch, caplog):
+    # BoTorch's retry warning is hard to provoke on a small problem (it shows up on the
+    # flat LogEI of the 200-evaluation UQ run): the real optimize_acqf runs, then its two
+    # messages and an unrelated warning are emitted as BoTorch would.
+    import logging
+
+    import stormbo.acquisition.factory as factory
+
+    real = factory.optimize_acqf
+
+    def optimize_acqf_that_warns(*args, **kwargs):
+        result = real(*args, **kwargs)
+        warnings.warn("Optimization failed in `gen_candidates_scipy` with the following warning(s): ...",
+                      RuntimeWarning)
+        warnings.warn("Optimization failed on the second try, after generating a new set of initial "
+                      "conditions.", RuntimeWarning)
+        warnings.warn("something else", UserWarning)
+        return result
+
+    monkeypatch.setattr(factory, "optimize_acqf", optimize_acqf_that_warns)
+    model, train_X, train_Y, bounds = data
+    acq = make_acquisition("logei", model, train_X, train_Y)
+    with warnings.catch_warnings(record=True) as caught, caplog.at_level(logging.DEBUG, logger=factory.__name__):
+        warnings.simplefilter("always")
+        candidates, _ = optimize_acquisition(acq, bounds, num_restarts=2, raw_samples=32)
+    assert [str(w.message) for w in caught] == ["something else"]
+    assert sum("Optimization failed" in r.getMessage() for r in caplog.records) == 2
+    assert candidates.shape == (1, 3)
+
+
+def test_thompson_sampling_is_seeded_and_finds_the_maximum():
+    from stormbo.acquisition import thompson_sampling
+
+    g = torch.Generator().manual_seed(3)
+    train_X = torch.rand(40, 1, generator=g, dtype=torch.double)
+    train_Y = -((train_X - 0.7) ** 2) + 0.01 * torch.randn(40, 1, generator=g, dtype=torch.double)
+    bounds = torch.tensor([[0.0], [1.0]], dtype=torch.double)
+    model = HomoscedasticGP(train_X, train_Y, bounds=bounds).fit()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        a = thompson_sampling(model, bounds, q=4, seed=1)
+    assert not caught
+    assert a.shape == (4, 1) and torch.equal(a, thompson_sampling(model, bounds, q=4, seed=1))
+    assert not torch.equal(a, thompson_sampling(model, bounds, q=4, seed=2))
+    assert len(set(a.reshape(-1).tolist())) == 4  # without replacement
+    draws = torch.cat([thompson_sampling(model, bounds, q=1, seed=s) for s in range(20)])
+    assert (draws - 0.7).abs().median() < 0.1  # in proportion to the chance of being the maximum
+    with pytest.raises(ValueError, match="q <= n_candidates"):
+        thompson_sampling(model, bounds, q=0)

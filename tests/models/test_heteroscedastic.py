@@ -294,3 +294,29 @@ def test_every_acquisition_optimizes(small_4d, acqf_cls, q, legacy):
     )
     assert cand.shape == (q, 4)
     assert torch.all((cand >= 0) & (cand <= 1)) and torch.isfinite(value)
+
+
+def _f_steep(X):  # falls from 2.4 to 1 over the first 5% of the range, flat after it
+    return 1.0 + 1.4 * torch.exp(-X[:, :1] / 0.015)
+
+
+def _sd_steep(X):  # 0.2 at 0, 0.002 near 0.15, then 0.02: like the valve of UncertainTheta
+    return 0.002 + 0.2 * torch.exp(-X[:, :1] / 0.04) + 0.02 * (1 - torch.exp(-X[:, :1] / 0.15))
+
+
+def test_input_warping_keeps_a_steep_mean_out_of_the_noise():
+    # The UQ experiment's shape: a stationary kernel explains the steep drop as noise.
+    X, Y = _sample(_f_steep, _sd_steep, 200, 1, seed=11)
+    plain = MostLikelyHeteroscedasticGP(X, Y, bounds=torch.tensor([[0.0], [1.0]])).fit()
+    warped = MostLikelyHeteroscedasticGP(X, Y, bounds=torch.tensor([[0.0], [1.0]]), input_warping=True).fit()
+    err_plain, err_warped = _noise_std_error(plain, _sd_steep, GRID), _noise_std_error(warped, _sd_steep, GRID)
+    cov = _coverage(warped, _f_steep, _sd_steep, 1, seed=103)
+    print(f"steep mean: noise-std error plain {err_plain:.3f} ({plain.n_iterations_} passes), "
+          f"warped {err_warped:.3f} ({warped.n_iterations_} passes, converged {warped.converged_}); coverage {cov:.3f}")
+    assert err_warped < 0.6 * err_plain
+    assert 0.85 <= cov <= 0.99
+    assert warped.noise_model.input_warping and warped.input_warping
+    # The warp was learned, not left at its prior median (the identity).
+    c0 = warped.input_transform.concentration0.detach()
+    c1 = warped.input_transform.concentration1.detach()
+    assert (c0 - 1).abs().max() > 0.05 or (c1 - 1).abs().max() > 0.05

@@ -37,6 +37,22 @@ def test_batches_and_the_heteroscedastic_model(branin):
     assert len(result.history) == 12 and result.info["iterations"] == 3  # 5 initial + 3 + 3 + 1
 
 
+def test_thompson_sampling_on_a_noisy_objective_is_reproducible(branin):
+    def noisy(X):
+        g = torch.Generator().manual_seed(int(1e6 * float(X.sum())) % 2**31)  # noise fixed by the decision
+        return branin(X) + 2.0 * torch.randn(len(X), 1, generator=g, dtype=torch.double)
+
+    noisy.bounds = branin.bounds
+    runs = [BayesianOptimization(noisy, budget=16, seed=1, q=2, model="mlhgp", acquisition="ts",
+                                 model_options={"max_iter": 2}, deduplicate=False).run() for _ in range(2)]
+    assert same_history(runs[0].history, runs[1].history) and len(runs[0].history) == 16
+    X = runs[0].history[["x_0", "x_1"]].to_numpy()
+    lower, upper = np.asarray(branin.bounds)
+    assert np.isfinite(X).all() and (X >= lower).all() and (X <= upper).all()
+    assert runs[0].info["iterations"] == 6  # 4 batches of 2 after the 5 initial, then 1
+    assert branin(torch.as_tensor(runs[0].recommended_x).reshape(1, -1)).item() < 20  # median of Branin ~ 30
+
+
 def test_bo_on_an_env_in_parallel():
     with Theta() as env:
         result = BayesianOptimization(env, budget=7, seed=0, n_init=3, q=2, num_restarts=2, raw_samples=32).run()

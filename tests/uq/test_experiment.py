@@ -11,6 +11,7 @@ from stormbo.uq.experiment import read_table
 from stormbo.uq import (
     UQConfig,
     noise_dependence,
+    plot_uq,
     risk_aware,
     run_uq,
     uq_metrics,
@@ -173,6 +174,26 @@ def test_rerun_reuses_the_grid_and_is_bit_identical(small_run, monkeypatch):
     assert second.recommendation.text == first.recommendation.text
 
 
+def test_read_uq_gives_back_the_run(small_run, tmp_path):
+    from stormbo.uq import read_uq
+
+    out, first, _ = small_run
+    again = read_uq(out)
+    assert np.array_equal(again.outcomes, first.outcomes) and np.array_equal(again.valves, first.valves)
+    assert again.empirical.equals(first.empirical)
+    for sampling in ("bo", "uniform"):
+        assert np.array_equal(again.samples[sampling].to_numpy(), first.samples[sampling].to_numpy())
+    for key, prediction in first.predictions.items():
+        assert np.array_equal(again.predictions[key].to_numpy(), prediction.to_numpy())
+    assert np.array_equal(again.metrics[["std_error", "coverage95"]].to_numpy(),
+                          first.metrics[["std_error", "coverage95"]].to_numpy())
+    assert again.recommendation.text == first.recommendation.text
+    assert again.fits["bo"]["passes"] == first.fits["bo"]["passes"] >= 1
+    plot_uq(again)
+    with pytest.raises(FileNotFoundError, match="uq.json is missing"):
+        read_uq(tmp_path)
+
+
 def test_other_ensemble_invalidates_the_cache(small_run, tmp_path):
     out, first, _ = small_run
     from stormbo.uq import empirical_outcomes
@@ -194,18 +215,3 @@ def test_cli_uq(small_run, capsys):
     assert len(pd.read_csv(out / "samples_bo.csv")) == 8
     assert main(["uq", "--out", str(out), "--valves", "1"]) == 2
     assert "n_valves" in capsys.readouterr().err
-
-
-def test_select_passes_is_deterministic_and_picks_a_candidate():
-    from stormbo.uq import select_passes
-
-    rng = np.random.default_rng(2)
-    X = rng.random((40, 1))
-    y = 1.0 + np.exp(-X[:, 0] / 0.1) + (0.01 + 0.3 * X[:, 0] ** 2) * rng.standard_normal(40)
-    best, scores = select_passes(X, y, candidates=(1, 3), folds=4, seed=1)
-    assert best in (1, 3) and set(scores) == {1, 3} and all(np.isfinite(list(scores.values())))
-    assert best == min(scores, key=scores.get)
-    assert select_passes(X, y, candidates=(1, 3), folds=4, seed=1) == (best, scores)
-    assert select_passes(X, y, candidates=(2,)) == (2, {})
-    with pytest.raises(ValueError):
-        select_passes(X, y, candidates=(0,))
