@@ -28,7 +28,8 @@ bench: setup
 
 # docs/results.md: the full tables (gamma about 25 min, epsilon about 90 min on 2 cores)
 results: setup
-	mkdir -p results/gamma results/epsilon
+	mkdir -p results/gamma results/epsilon results/uq
 	$(VENV)/bin/stormbo compare gamma --optimizers bo,ga,ga-paper,random,tpe --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
 	$(VENV)/bin/stormbo compare epsilon --optimizers bo,ga,ga-paper,random,tpe --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
-	$(PY) benchmarks/results.py results/gamma results/epsilon > docs/results.md
+	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
+	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md

@@ -1,6 +1,6 @@
 """Render docs/results.md from comparison directories (``make results`` runs it all).
 
-    python benchmarks/results.py results/gamma results/epsilon > docs/results.md
+    python benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md
 
 Every statement in the output is computed from the runs: the tables, the paper's numbers
 beside ours, which of the paper's claims hold, and the wall time of each table (from the
@@ -113,18 +113,63 @@ def section(root: Path) -> str:
     return "\n".join(lines)
 
 
+def uq_section(root: Path) -> str:
+    """The storm-ensemble experiment of ``stormbo uq --out ROOT``: its metrics against the
+    targets of the UQ issue, where each sampling covers the grid, and the recommendation."""
+    from stormbo.uq import read_uq
+
+    result = read_uq(root)
+    m = result.metrics.set_index(["model", "sampling"])
+    ms = result.metrics_sampled.set_index(["model", "sampling"])
+    n_valves, n_storms = result.outcomes.shape
+    n_bo, n_uniform = len(result.samples["bo"]), len(result.samples["uniform"])
+    lines = [f"## Uncertainty: UncertainTheta, {n_valves} openings x {n_storms} storms, "
+             f"{n_bo} BO and {n_uniform} uniform evaluations", "",
+             "| model | sampling | std_error | coverage95 | std_error where sampled | coverage95 where sampled "
+             "| openings sampled |", "|---|---|---:|---:|---:|---:|---:|"]
+    for (model, sampling), r in m.iterrows():
+        rs = ms.loc[(model, sampling)] if (model, sampling) in ms.index else None
+        extra = (f"{rs.std_error:.3f} | {rs.coverage95:.3f} | {int(rs.n_valves)}" if rs is not None else " | | ")
+        lines.append(f"| {model} | {sampling} | {r.std_error:.3f} | {r.coverage95:.3f} | {extra} |")
+    lines += ["", "Against the targets (MLH-GP's std_error at most half the GP's, coverage95 in 0.85-0.99):", ""]
+    for sampling in ("uniform", "bo"):
+        for label, table in (("over the whole grid", m), ("over the openings the samples cover", ms)):
+            if ("mlhgp", sampling) not in table.index:
+                continue
+            mlh, gp = table.loc[("mlhgp", sampling)], table.loc[("gp", sampling)]
+            ratio = mlh.std_error / gp.std_error
+            ok = ratio <= 0.5 and 0.85 <= mlh.coverage95 <= 0.99
+            lines.append(f"- {sampling} sampling, {label}: MLH-GP / GP std_error = {mlh.std_error:.3f} / "
+                         f"{gp.std_error:.3f} = {ratio:.2f}, MLH-GP coverage95 {mlh.coverage95:.3f}: "
+                         f"{'met' if ok else 'not met'}.")
+    below = int((result.samples["bo"]["valve"] < 0.1).sum())
+    lines += [f"- BO placed {below} of its {n_bo} evaluations below an opening of 0.1, where the empirical std "
+              f"is largest (up to {result.noise['std_max']:.3f}); no model learns the noise where it has no "
+              "samples, which is what the whole-grid figures of BO sampling measure.", "",
+              "Risk-aware recommendation (empirical):", "", result.recommendation.text, "",
+              "Wall time: " + ", ".join(f"{k} {v / 60:.1f} min" for k, v in result.seconds.items())
+              + f" (total {sum(result.seconds.values()) / 60:.1f} min; the empirical grid is cached once computed).",
+              ""]
+    figure = DOCS / "results" / "uq_fig6.png"
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(root / "fig6.png", figure)
+    lines += [f"![Fig. 6](results/{figure.name})", ""]
+    return "\n".join(lines)
+
+
 def main():
     roots = [Path(p) for p in sys.argv[1:]]
-    print("# Results: BO against GA, random search and TPE\n")
+    print("# Results: BO against GA, random search and TPE; uncertainty under a storm ensemble\n")
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "
-          "`python benchmarks/results.py results/gamma results/epsilon > docs/results.md`). "
+          "`stormbo uq --out results/uq`, then "
+          "`python benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md`). "
           "Every number and every sentence below is computed from the runs. The performance is the best "
           "simulated decision of each run after its budget (lower is better); 'mean vs BO' is the paper's "
           "measure, 100 (mean - mean_BO) / mean_BO; the p-value is the paired two-sided Wilcoxon "
           "signed-rank test over seeds. ga is the fair real-coded GA, ga-paper the paper's configuration "
           "(see `stormbo/optim/ga.py` for its documented defects).\n")
     for root in roots:
-        print(section(root))
+        print(uq_section(root) if (root / "uq.json").exists() else section(root))
 
 
 if __name__ == "__main__":

@@ -144,9 +144,14 @@ def uq_command(args) -> int:
     print(f"  empirical std of the performance: {n['std_min']:.4f} (valve {n['valve_of_std_min']:.2f}) to "
           f"{n['std_max']:.4f} (valve {n['valve_of_std_max']:.2f}), median {n['std_median']:.4f}; "
           f"Brown-Forsythe p = {n['levene_p']:.2g}")
-    print(f"  {'model':<8}{'sampling':<10}{'std_error':>10}{'coverage95':>12}")
+    print(f"  {'model':<8}{'sampling':<10}{'std_error':>10}{'coverage95':>12}   over the sampled openings")
+    sampled = result.metrics_sampled.set_index(["model", "sampling"])
     for row in result.metrics.itertuples():
-        print(f"  {row.model:<8}{row.sampling:<10}{row.std_error:>10.3f}{row.coverage95:>12.3f}")
+        line = f"  {row.model:<8}{row.sampling:<10}{row.std_error:>10.3f}{row.coverage95:>12.3f}"
+        if (row.model, row.sampling) in sampled.index:
+            m = sampled.loc[(row.model, row.sampling)]
+            line += f"   {m['std_error']:.3f} / {m['coverage95']:.3f} ({int(m['n_valves'])} openings)"
+        print(line)
     print(f"  {result.recommendation.text}")
     print(f"  {time.perf_counter() - t0:.1f} s; wrote {out / 'empirical.csv'}, {out / 'metrics.csv'}, "
           f"{out / 'fig6.png'}, {out / 'uq.json'}")

@@ -52,7 +52,12 @@ ACQUISITIONS = {
 
 
 def default_acquisition(q: int = 1, noisy: bool = False) -> str:
-    """The default name: ``logei`` for q = 1, ``qlogei`` for batches, ``qlognei`` if noisy."""
+    """The default name: ``logei`` for q = 1, ``qlogei`` for batches, ``qlognei`` if noisy.
+
+    Args:
+        q: Batch size.
+        noisy: Whether the observations are noisy.
+    """
     if noisy:
         return "qlognei"
     return "logei" if q == 1 else "qlogei"

@@ -44,7 +44,16 @@ def summarize(evaluations: pd.DataFrame, reference: str = "bo") -> pd.DataFrame:
 
 
 def summary_markdown(summary: pd.DataFrame, scenario: str, budget: int) -> str:
-    """A table like the paper's Table 1 (Markdown)."""
+    """A table like the paper's Table 1 (Markdown).
+
+    Args:
+        summary: :func:`summarize`'s frame (one row per optimizer).
+        scenario: Scenario name, for the heading.
+        budget: Simulations per run, for the heading.
+
+    Returns:
+        The Markdown text: a heading and one table row per optimizer.
+    """
     lines = [
         f"### {scenario}: best performance after {budget} simulations (lower is better)",
         "",

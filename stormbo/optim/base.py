@@ -246,6 +246,15 @@ class Evaluations:
         return frame
 
     def result(self, seed, recommended=None, info=None) -> OptimizationResult:
+        r"""The run's :class:`OptimizationResult`: the best evaluated decision (``d``), its
+        performance, ``recommended`` (default: that best decision) and the history.
+
+        Args:
+            seed: The run's seed (recorded in the result).
+            recommended: The optimizer's recommendation (``d``), e.g. BO's argmin of the
+                model mean.
+            info: Extra facts of the run (``iterations``, timings...).
+        """
         best = int(np.argmin(self.y))
         recommended = self.X[best].copy() if recommended is None else np.asarray(recommended, dtype=np.float64)
         return OptimizationResult(self.X[best].copy(), float(self.y[best]), recommended, self.history(),

@@ -18,6 +18,7 @@ from stormbo.uq.experiment import (
     risk_aware,
     read_uq,
     run_uq,
+    sampled_valves,
     uniform_samples,
     uq_metrics,
     valve_grid,
@@ -25,6 +26,6 @@ from stormbo.uq.experiment import (
 
 __all__ = [
     "RiskAwareRecommendation", "UQConfig", "UQResult", "bo_samples", "empirical_outcomes", "empirical_summary",
-    "fit_model", "model_recommendation", "noise_dependence", "plot_uq", "predict", "read_uq", "risk_aware", "run_uq",
+    "fit_model", "model_recommendation", "noise_dependence", "plot_uq", "predict", "read_uq", "risk_aware", "run_uq", "sampled_valves",
     "uniform_samples", "uq_metrics", "valve_grid",
 ]

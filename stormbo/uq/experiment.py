@@ -54,6 +54,9 @@ Z95 = 1.959963984540054  # 97.5% quantile of N(0, 1)
 def valve_grid(n_valves: int = 101) -> np.ndarray:
     r"""``n_valves`` equally spaced openings from 0 to 1 (0.01 apart for 101).
 
+    Args:
+        n_valves: Number of openings, at least 2.
+
     Returns:
         ``n_valves`` array, rounded to 12 decimals (so 0.07 is 0.07).
     """
@@ -222,25 +225,55 @@ def predict(model, valves: np.ndarray) -> pd.DataFrame:
                          "noise_std": np.sqrt(np.maximum(noise, 0.0))})
 
 
-def uq_metrics(prediction: pd.DataFrame, outcomes: np.ndarray) -> dict:
+def uq_metrics(prediction: pd.DataFrame, outcomes: np.ndarray, where: np.ndarray | None = None) -> dict:
     r"""``std_error`` and ``coverage95`` of one model's grid predictions.
 
     Args:
         prediction: :func:`predict` on the grid of ``outcomes``.
         outcomes: ``n_valves x n_storms`` empirical outcomes.
+        where: Optional ``n_valves`` boolean mask: the metrics over those openings only
+            (e.g. :func:`sampled_valves`).
 
     Returns:
-        ``{"std_error": ..., "coverage95": ...}``.
+        ``{"std_error": ..., "coverage95": ...}``; ``std_error`` is NaN when the empirical
+        std is 0 at every opening considered.
     """
     outcomes = np.asarray(outcomes, dtype=np.float64)
     if len(prediction) != outcomes.shape[0]:
         raise ValueError(f"{len(prediction)} predictions for {outcomes.shape[0]} valve positions")
-    s = outcomes.std(axis=1, ddof=0)
-    sigma = prediction["noise_std"].to_numpy()
-    std_error = float(np.mean(np.abs(sigma - s)) / np.mean(s))
-    mean, sd = prediction["mean"].to_numpy()[:, None], prediction["std"].to_numpy()[:, None]
-    inside = np.abs(outcomes - mean) <= Z95 * sd
+    rows = np.ones(len(outcomes), dtype=bool) if where is None else np.asarray(where, dtype=bool)
+    if rows.shape != (len(outcomes),) or not rows.any():
+        raise ValueError(f"where must be a non-empty mask of {len(outcomes)} openings")
+    s = outcomes[rows].std(axis=1, ddof=0)
+    sigma = prediction["noise_std"].to_numpy()[rows]
+    # Undefined (NaN) where no opening has any spread: nothing to be relative to.
+    std_error = float(np.mean(np.abs(sigma - s)) / np.mean(s)) if np.mean(s) > 0 else float("nan")
+    mean, sd = prediction["mean"].to_numpy()[rows, None], prediction["std"].to_numpy()[rows, None]
+    inside = np.abs(outcomes[rows] - mean) <= Z95 * sd
     return {"std_error": std_error, "coverage95": float(inside.mean())}
+
+
+def sampled_valves(valves: np.ndarray, X: np.ndarray, radius: float = 0.02, min_samples: int = 3) -> np.ndarray:
+    r"""The openings of the grid a sample set covers: at least ``min_samples`` samples
+    within ``radius``.
+
+    BO spends its evaluations where the performance is good; a model cannot know the
+    noise where it has no samples. The metrics over these openings separate what a model
+    learned from its samples from what it extrapolated.
+
+    Args:
+        valves: ``n_valves`` grid.
+        X: ``n`` (or ``n x 1``) sampled openings.
+        radius: Half-width of the neighbourhood (0.02: two grid steps of 0.01).
+        min_samples: Samples needed in it.
+
+    Returns:
+        ``n_valves`` boolean mask.
+    """
+    valves = np.asarray(valves, dtype=np.float64)
+    X = np.asarray(X, dtype=np.float64).reshape(-1)
+    counts = (np.abs(valves[:, None] - X[None, :]) <= radius + 1e-12).sum(axis=1)
+    return counts >= min_samples
 
 
 # --- risk-aware recommendation -----------------------------------------------------------------
@@ -412,6 +445,7 @@ class UQConfig:
     tolerance: float = 0.0
 
     def check(self):
+        """Validate the sizes and seeds (``ValueError`` naming the field); returns ``self``."""
         for name in ("budget", "n_uniform", "n_init", "q"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
@@ -446,6 +480,8 @@ class UQResult:
         model_recommendation: :func:`model_recommendation` of the MLH-GP fitted to the BO samples.
         seconds: Wall time of each stage.
         fits: ``{sampling: {"passes": n, "converged": bool}}`` of the final MLH-GPs.
+        metrics_sampled: ``model``, ``sampling``, ``n_valves``, ``std_error``,
+            ``coverage95`` over the openings the sampling covers (:func:`sampled_valves`).
     """
 
     valves: np.ndarray
@@ -459,6 +495,7 @@ class UQResult:
     model_recommendation: dict
     seconds: dict
     fits: dict = field(default_factory=dict)
+    metrics_sampled: pd.DataFrame | None = None
 
 
 def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = None,
@@ -473,7 +510,8 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
     - ``samples_bo.csv``, ``samples_uniform.csv`` (``valve``, ``storm``, ``y``);
     - ``predictions.csv`` (``model``, ``sampling``, ``valve``, ``mean``, ``std``, ``noise_std``);
     - ``metrics.csv`` (``model`` in gp, mlhgp; ``sampling`` in bo, uniform; ``std_error``,
-      ``coverage95``);
+      ``coverage95``) and ``metrics_sampled.csv`` (the same over the openings each
+      sampling covers, :func:`sampled_valves`, with their number ``n_valves``);
     - ``recommendation.txt``; ``uq.json`` (config, timings, noise evidence, recommendations,
       metrics); ``fig6.png``.
 
@@ -520,7 +558,7 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
         samples = {"bo": _samples_frame(X_bo, storms_bo, y_bo), "uniform": _samples_frame(X_u, storms_u, y_u)}
 
         t0 = time.perf_counter()
-        predictions, rows, fits = {}, [], {}
+        predictions, rows, sampled_rows, fits = {}, [], [], {}
         for sampling in SAMPLINGS:
             frame = samples[sampling]
             X, y = frame[["valve"]].to_numpy(), frame["y"].to_numpy()
@@ -537,7 +575,13 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
                 prediction = predict(model, valves)
                 predictions[(model_name, sampling)] = prediction
                 rows.append({"model": model_name, "sampling": sampling, **uq_metrics(prediction, outcomes)})
+                covered = sampled_valves(valves, X)
+                if covered.any():
+                    sampled_rows.append({"model": model_name, "sampling": sampling, "n_valves": int(covered.sum()),
+                                         **uq_metrics(prediction, outcomes, covered)})
         metrics = pd.DataFrame(rows, columns=["model", "sampling", "std_error", "coverage95"])
+        metrics_sampled = pd.DataFrame(sampled_rows,
+                                       columns=["model", "sampling", "n_valves", "std_error", "coverage95"])
         seconds["models"] = time.perf_counter() - t0
 
         recommendation = risk_aware(valves, outcomes, config.quantile, config.tolerance, env.threshold)
@@ -550,7 +594,7 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
             f"{by_model['empirical_quantile']:.4f}, meeting the objective under {by_model['storms_met']} of "
             f"{by_model['n_storms']} storms).")
         result = UQResult(valves, outcomes, empirical, samples, predictions, metrics, noise, recommendation,
-                          by_model, seconds, fits)
+                          by_model, seconds, fits, metrics_sampled)
         if out is not None:
             _write_outputs(out, result, config, env)
         return result
@@ -592,7 +636,9 @@ def read_uq(out: str | Path) -> UQResult:
     recommendation = RiskAwareRecommendation(**summary["recommendation"])
     return UQResult(valves, outcomes, empirical_summary(valves, outcomes), samples, predictions,
                     pd.read_csv(out / "metrics.csv"), summary["noise"], recommendation,
-                    recommendation.extra.get("mlhgp_bo", {}), summary["seconds"], summary.get("mlhgp_fits", {}))
+                    recommendation.extra.get("mlhgp_bo", {}), summary["seconds"], summary.get("mlhgp_fits", {}),
+                    pd.DataFrame(summary.get("metrics_sampled", []),
+                                 columns=["model", "sampling", "n_valves", "std_error", "coverage95"]))
 
 
 # --- the figure -----------------------------------------------------------------------------
@@ -695,11 +741,13 @@ def _write_outputs(out: Path, result: UQResult, config: UQConfig, env):
     pd.concat(frames)[["model", "sampling", "valve", "mean", "std", "noise_std"]].to_csv(
         out / "predictions.csv", index=False)
     result.metrics.to_csv(out / "metrics.csv", index=False)
+    result.metrics_sampled.to_csv(out / "metrics_sampled.csv", index=False)
     (out / "recommendation.txt").write_text(result.recommendation.text + "\n")
     summary = {"config": asdict(config), "scenario": repr(env), "objective": repr(env.objective),
                "seconds": result.seconds, "noise": result.noise, "mlhgp_fits": result.fits,
                "recommendation": {k: v for k, v in asdict(result.recommendation).items()},
-               "metrics": result.metrics.to_dict(orient="records")}
+               "metrics": result.metrics.to_dict(orient="records"),
+               "metrics_sampled": result.metrics_sampled.to_dict(orient="records")}
     (out / "uq.json").write_text(json.dumps(summary, indent=2))
     fig = plot_uq(result)
     fig.savefig(out / "fig6.png", dpi=120, bbox_inches="tight")

@@ -49,6 +49,22 @@ def test_uq_metrics_on_known_predictions():
         uq_metrics(exact.iloc[:10], outcomes)
 
 
+def test_metrics_over_the_sampled_openings():
+    from stormbo.uq import sampled_valves
+
+    valves = valve_grid(11)
+    covered = sampled_valves(valves, np.array([0.5, 0.5, 0.51, 0.9]), radius=0.02, min_samples=3)
+    assert covered.tolist() == [v == 0.5 for v in valves]
+    outcomes = valves[:, None] + np.array([[0.0, 1.0]])  # std 0.5 at every opening...
+    outcomes[5] = [2.0, 4.0]  # ... but 1 at 0.5
+    prediction = pd.DataFrame({"valve": valves, "mean": outcomes.mean(1), "std": np.full(11, 1.0),
+                               "noise_std": np.full(11, 0.5)})
+    assert uq_metrics(prediction, outcomes, covered) == {"std_error": 0.5, "coverage95": 1.0}
+    assert uq_metrics(prediction, outcomes)["std_error"] == pytest.approx((0.5 / 11) / (6.0 / 11))
+    with pytest.raises(ValueError, match="non-empty mask"):
+        uq_metrics(prediction, outcomes, np.zeros(11, dtype=bool))
+
+
 def test_risk_aware_finds_the_range_that_meets_every_storm():
     valves = valve_grid(11)
     outcomes = np.ones((11, 4))
@@ -113,6 +129,9 @@ def test_small_run_writes_its_files(small_run):
         (m, s) for m in ("gp", "mlhgp") for s in ("bo", "uniform"))
     assert np.all(np.isfinite(metrics[["std_error", "coverage95"]].to_numpy()))
     assert metrics["coverage95"].between(0.0, 1.0).all()
+    sampled = pd.read_csv(out / "metrics_sampled.csv")
+    assert list(sampled.columns) == ["model", "sampling", "n_valves", "std_error", "coverage95"]
+    assert sampled["n_valves"].between(1, 11).all()
     header, outcomes = read_table(out / "empirical_outcomes.csv")
     assert header == ["valve"] + [f"storm_{k:02d}" for k in range(5)] and outcomes.shape == (11, 6)
     assert np.array_equal(outcomes[:, 1:], result.outcomes)
@@ -189,6 +208,8 @@ def test_read_uq_gives_back_the_run(small_run, tmp_path):
                           first.metrics[["std_error", "coverage95"]].to_numpy())
     assert again.recommendation.text == first.recommendation.text
     assert again.fits["bo"]["passes"] == first.fits["bo"]["passes"] >= 1
+    assert np.allclose(again.metrics_sampled[["std_error", "coverage95"]].to_numpy(),
+                       first.metrics_sampled[["std_error", "coverage95"]].to_numpy(), rtol=0, atol=1e-15)
     plot_uq(again)
     with pytest.raises(FileNotFoundError, match="uq.json is missing"):
         read_uq(tmp_path)
