@@ -26,12 +26,14 @@ PAPER = {  # Table 1 of the paper: mean and std of the best after 30 simulations
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def wall_time(root: Path) -> float:
-    """Seconds of the ``stormbo compare`` invocations logged in ``root/compare.log``."""
+def wall_time(root: Path) -> tuple[float, int]:
+    """Seconds of the ``stormbo compare`` invocations logged in ``root/compare.log``, and
+    the number of runs they simulated."""
     log = root / "compare.log"
     if not log.exists():
-        return float("nan")
-    return sum(float(s) for s in re.findall(r"read back from .*?; ([0-9.]+) s", log.read_text()))
+        return float("nan"), 0
+    found = re.findall(r"(\d+) runs simulated, \d+ read back from .*?; ([0-9.]+) s", log.read_text())
+    return sum(float(s) for _, s in found), sum(int(n) for n, _ in found)
 
 
 def finished_runs(root: Path) -> tuple[pd.DataFrame, int]:
@@ -95,7 +97,7 @@ def section(root: Path) -> str:
             lines.append(f"- The paper's claim, BO {claim:.2f}% better than its GA on the mean: with the paper's GA "
                          f"configuration we measure {g.mean_vs_bo_pct:+.2f}%; against the fair real-coded GA "
                          f"{summary.loc['ga'].mean_vs_bo_pct:+.2f}%." if "ga" in summary.index else "")
-    wall = wall_time(root)
+    wall, logged = wall_time(root)
     task = evaluations.groupby(["optimizer", "seed"])["seconds"].sum().sum()
     old_bo = [r for r in (root / "runs").glob("bo-*/run.json") if "deduplicate" not in json.loads(r.read_text())]
     if old_bo:
@@ -103,8 +105,12 @@ def section(root: Path) -> str:
                   "repeating an evaluated decision and the GP's lengthscale floor were added (their `run.json` "
                   "has no `deduplicate`); rerunning them with the current code gives slightly different numbers."]
     when = f"{wall / 60:.1f} min" if np.isfinite(wall) else "not finished yet"
+    if np.isfinite(wall) and logged < runs:
+        when += (f" for the {logged} runs its logged invocations simulated (the other {runs - logged} were "
+                 "computed by an interrupted invocation whose log line is missing)")
     lines += ["", f"Wall time of this table on this machine: {when} "
-              f"(simulation time inside the runs: {task / 60:.1f} min of worker time).", ""]
+              f"(simulation time inside the runs: {task / 60:.1f} min of worker time, i.e. about "
+              f"{task / 120:.1f} min of wall time on 2 workers).", ""]
     figure = DOCS / "results" / f"{scenario}_convergence.png"
     figure.parent.mkdir(parents=True, exist_ok=True)
     if (root / "convergence.png").exists() and runs == started:
