@@ -8,8 +8,9 @@ above the openings that work under every storm; against the best posterior mean,
 settled on the first opening that looked best (0.47) and stayed there, since the latent
 variance of a flat, well-sampled mean is small everywhere. Thompson sampling (draw one
 function from the latent posterior on candidates, evaluate its maximizer) explores in
-proportion to the probability of being optimal and needs no incumbent: its median
-evaluation was 0.175 and its recommendation 0.166, next to the empirical optimum 0.16.
+proportion to the probability of being optimal and needs no incumbent: 64 of its 200
+evaluations fell in 0.14-0.20 and the MLH-GP fitted to them recommends 0.17, next to the
+empirical optimum 0.16 (``results/uq``).
 """
 
 from __future__ import annotations
