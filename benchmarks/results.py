@@ -26,10 +26,10 @@ PAPER = {  # Table 1 of the paper: mean and std of the best after 30 simulations
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def wall_time(root: Path) -> tuple[float, int]:
-    """Seconds of the ``stormbo compare`` invocations logged in ``root/compare.log``, and
-    the number of runs they simulated."""
-    log = root / "compare.log"
+def wall_time(root: Path, name: str = "compare.log") -> tuple[float, int]:
+    """Seconds of the ``stormbo compare`` invocations logged in ``root/NAME``, and the
+    number of runs they simulated."""
+    log = root / name
     if not log.exists():
         return float("nan"), 0
     found = re.findall(r"(\d+) runs simulated, \d+ read back from .*?; ([0-9.]+) s", log.read_text())
@@ -100,6 +100,12 @@ def section(root: Path) -> str:
     wall, logged = wall_time(root)
     task = evaluations.groupby(["optimizer", "seed"])["seconds"].sum().sum()
     old_bo = [r for r in (root / "runs").glob("bo-*/run.json") if "deduplicate" not in json.loads(r.read_text())]
+    rerun, rerun_runs = wall_time(root, "rerun-bo.log")
+    if rerun_runs:
+        lines += ["", f"{rerun_runs} BO runs of this table were recomputed with the current code "
+                  f"(`rerun-bo.log`: {rerun / 60:.1f} min), replacing runs made before BO's guard against "
+                  "repeating an evaluated decision and the GP's lengthscale floor; the wall time below is "
+                  "that of the original invocations, which simulated every run of the table once."]
     if old_bo:
         lines += ["", f"Provenance: {len(old_bo)} BO runs of this table were computed before BO's guard against "
                   "repeating an evaluated decision and the GP's lengthscale floor were added (their `run.json` "
