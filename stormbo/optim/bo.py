@@ -166,11 +166,12 @@ class BayesianOptimization(Optimizer):
         model, train_X, train_Y = self.fit(X, y, seed)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
         if self.acquisition == "ts":
-            candidates = thompson_sampling(model, bounds, q=q, seed=seed).numpy()
-            return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
-        acq = make_acquisition(self.acquisition, model, train_X, train_Y, q=q, mc_samples=self.mc_samples, seed=seed)
-        candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
-                                             raw_samples=self.raw_samples, seed=seed)
+            candidates = thompson_sampling(model, bounds, q=q, seed=seed)
+        else:
+            acq = make_acquisition(self.acquisition, model, train_X, train_Y, q=q, mc_samples=self.mc_samples,
+                                   seed=seed)
+            candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
+                                                 raw_samples=self.raw_samples, seed=seed)
         candidates = candidates.numpy()
         return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
 

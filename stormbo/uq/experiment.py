@@ -562,6 +562,7 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
         for sampling in SAMPLINGS:
             frame = samples[sampling]
             X, y = frame[["valve"]].to_numpy(), frame["y"].to_numpy()
+            covered = sampled_valves(valves, X)
             for model_name in MODELS:
                 model = fit_model(model_name, X, y, seed=config.seed, input_warping=config.input_warping)
                 if model_name == "mlhgp":
@@ -575,7 +576,6 @@ def run_uq(env=None, out: str | Path | None = None, config: UQConfig | None = No
                 prediction = predict(model, valves)
                 predictions[(model_name, sampling)] = prediction
                 rows.append({"model": model_name, "sampling": sampling, **uq_metrics(prediction, outcomes)})
-                covered = sampled_valves(valves, X)
                 if covered.any():
                     sampled_rows.append({"model": model_name, "sampling": sampling, "n_valves": int(covered.sum()),
                                          **uq_metrics(prediction, outcomes, covered)})
@@ -607,7 +607,8 @@ def read_uq(out: str | Path) -> UQResult:
     r"""The :class:`UQResult` of a finished :func:`run_uq` read back from its directory.
 
     Everything comes from the plain files ``run_uq`` wrote (``empirical_outcomes.csv``,
-    ``samples_*.csv``, ``predictions.csv``, ``metrics.csv``, ``uq.json``); nothing is
+    ``samples_*.csv``, ``predictions.csv``, ``metrics.csv``, ``metrics_sampled.csv``,
+    ``uq.json``); nothing is
     simulated or fitted, so a figure or a table of a 20-minute run is redrawn in a
     second, e.g. by the uncertainty notebook.
 
@@ -622,7 +623,7 @@ def read_uq(out: str | Path) -> UQResult:
     """
     out = Path(out)
     names = ["uq.json", "empirical_outcomes.csv", "samples_uniform.csv", "samples_bo.csv", "predictions.csv",
-             "metrics.csv"]
+             "metrics.csv", "metrics_sampled.csv"]
     for name in names:
         if not (out / name).exists():
             raise FileNotFoundError(f"{out / name} is missing: is {out} the output of a finished `stormbo uq`?")
@@ -637,8 +638,7 @@ def read_uq(out: str | Path) -> UQResult:
     return UQResult(valves, outcomes, empirical_summary(valves, outcomes), samples, predictions,
                     pd.read_csv(out / "metrics.csv"), summary["noise"], recommendation,
                     recommendation.extra.get("mlhgp_bo", {}), summary["seconds"], summary.get("mlhgp_fits", {}),
-                    pd.DataFrame(summary.get("metrics_sampled", []),
-                                 columns=["model", "sampling", "n_valves", "std_error", "coverage95"]))
+                    pd.read_csv(out / "metrics_sampled.csv"))
 
 
 # --- the figure -----------------------------------------------------------------------------

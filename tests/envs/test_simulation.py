@@ -1,11 +1,9 @@
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 from stormbo.envs import Gamma, GammaPystorms, Theta
 from stormbo.envs.simulation import SimulationError, Task, read_network, resolve_inp, run
+from tests.envs.conftest import imports_torch
 
 
 def test_run_is_deterministic_and_counts_every_step():
@@ -45,13 +43,10 @@ def test_read_network_lists_ids():
 
 def test_simulation_side_does_not_import_torch():
     code = (
-        "import sys\n"
         "from stormbo.envs import Theta\n"
         "from stormbo.envs.simulation import run\n"
         "import numpy as np\n"
         "r = run(Theta()._task(np.array([0.5, 0.5])))\n"
-        "assert r.value > 0\n"
-        "print('torch' in sys.modules)\n"
+        "assert r.value > 0"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert not imports_torch(code)

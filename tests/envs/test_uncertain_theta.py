@@ -1,8 +1,6 @@
 import gc
 import math
 import os
-import subprocess
-import sys
 import tempfile
 
 import numpy as np
@@ -10,6 +8,7 @@ import pytest
 
 from stormbo.envs import SCENARIOS, Exp, Flooding, FlowExceedance, PerInflow, Reading, StormEnsemble, UncertainTheta
 from stormbo.envs.uncertain_theta import default_storms
+from tests.envs.conftest import imports_torch
 
 X11 = np.linspace(0.0, 1.0, 11)[:, None]
 
@@ -135,16 +134,13 @@ def test_bad_input_is_a_clear_error(env):
 
 def test_simulation_side_stays_torch_free():
     code = (
-        "import sys\n"
         "from stormbo.envs import UncertainTheta\n"
         "env = UncertainTheta(n_storms=2, max_workers=0)\n"
         "v = env.evaluate_storms([[0.3]])\n"
         "assert v.shape == (1, 2)\n"
-        "env.close()\n"
-        "print('torch' in sys.modules)\n"
+        "env.close()"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert not imports_torch(code)
 
 
 def test_storm_ensemble_is_exported():
