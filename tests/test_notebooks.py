@@ -39,6 +39,10 @@ def test_notebooks_exist():
 @pytest.mark.parametrize("path", _params())
 def test_notebook_runs(path: Path, tmp_path: Path, monkeypatch):
     monkeypatch.setenv("STORMBO_QUICK", "1")  # inherited by the kernel
+    # The one third-party warning pyproject's filterwarnings also ignores: torch >= 2.14
+    # warns (FutureWarning, shown in a kernel) when gpytorch/linear_operator call
+    # torch.jit.script at import. Every other warning still fails the notebook.
+    monkeypatch.setenv("PYTHONWARNINGS", "ignore:`torch.jit.script` is deprecated")
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS_DIR)}}
