@@ -19,14 +19,12 @@ from stormbo.envs.objectives import (
 from stormbo.envs.simulation import SimulationError
 from stormbo.envs.storms import StormEnsemble
 from stormbo.envs.swmm import SWMMEnv
+from stormbo.envs.scenarios import SCENARIOS, make_env
 from stormbo.envs.theta import Theta
 from stormbo.envs.uncertain_theta import UncertainTheta
 
-SCENARIOS = {"gamma": Gamma, "gamma-pystorms": GammaPystorms, "epsilon": Epsilon, "theta": Theta,
-             "uncertain-theta": UncertainTheta}
-
 __all__ = [
-    "SCENARIOS", "SWMMEnv", "Gamma", "GammaPystorms", "Epsilon", "Theta", "SimulationError",
+    "SCENARIOS", "make_env", "SWMMEnv", "Gamma", "GammaPystorms", "Epsilon", "Theta", "SimulationError",
     "Objective", "Term", "Reading", "FlowExceedance", "Flooding", "FinalDepth", "LoadingExceedance",
     "PerInflow", "Exp", "StormEnsemble", "UncertainTheta",
 ]

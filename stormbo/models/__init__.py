@@ -7,4 +7,7 @@ r"""Gaussian-process surrogates of stormbo (paper Sections 3.1 and 3.3).
 from stormbo.models.heteroscedastic import MostLikelyHeteroscedasticGP
 from stormbo.models.homoscedastic import HomoscedasticGP, ModelFitError
 
-__all__ = ["HomoscedasticGP", "ModelFitError", "MostLikelyHeteroscedasticGP"]
+#: name -> model class: the ``model`` option of BO and the models of the UQ experiment.
+MODELS = {"gp": HomoscedasticGP, "mlhgp": MostLikelyHeteroscedasticGP}
+
+__all__ = ["MODELS", "HomoscedasticGP", "ModelFitError", "MostLikelyHeteroscedasticGP"]

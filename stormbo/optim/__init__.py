@@ -3,8 +3,9 @@ r"""Optimizers behind one interface: ``Optimizer(objective, budget, seed, ...).r
 from stormbo.optim.base import Evaluations, OptimizationResult, Optimizer, ResumeError
 from stormbo.optim.ga import GeneticAlgorithm
 from stormbo.optim.random_search import RandomSearch
+from stormbo.optim.registry import OPTIMIZERS, make_optimizer
 
-__all__ = ["Optimizer", "OptimizationResult", "Evaluations", "ResumeError", "GeneticAlgorithm", "RandomSearch"]
+__all__ = ["OPTIMIZERS", "make_optimizer", "Optimizer", "OptimizationResult", "Evaluations", "ResumeError", "GeneticAlgorithm", "RandomSearch"]
 
 from stormbo.optim.bo import BayesianOptimization  # noqa: E402  (imports torch and BoTorch)
 

@@ -1,0 +1,47 @@
+r"""The scenarios by name (``SCENARIOS``) and :func:`make_env`: a scenario name or a
+problem file (TOML, :func:`stormbo.envs.problem.load_problem`) to an env."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from stormbo.envs.epsilon import Epsilon
+from stormbo.envs.gamma import Gamma, GammaPystorms
+from stormbo.envs.swmm import SWMMEnv
+from stormbo.envs.theta import Theta
+from stormbo.envs.uncertain_theta import UncertainTheta
+
+#: name -> env class; the names of ``stormbo scenarios``.
+SCENARIOS: dict[str, type[SWMMEnv]] = {
+    "gamma": Gamma,
+    "gamma-pystorms": GammaPystorms,
+    "epsilon": Epsilon,
+    "theta": Theta,
+    "uncertain-theta": UncertainTheta,
+}
+
+
+def is_problem_file(name: str | os.PathLike) -> bool:
+    """Whether ``name`` names a problem file (ends in ``.toml``) rather than a scenario."""
+    return str(name).lower().endswith(".toml")
+
+
+def make_env(name: str | os.PathLike, **options: Any) -> SWMMEnv:
+    r"""An env from a scenario name (``stormbo scenarios``) or a problem file's path.
+
+    Args:
+        name: A key of :data:`SCENARIOS`, or the path of a TOML problem file.
+        **options: Keyword arguments of the env (e.g. ``max_workers``).
+
+    Returns:
+        The env.
+    """
+    if is_problem_file(name):
+        from stormbo.envs.problem import load_problem
+
+        return load_problem(Path(name), **options)
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; one of {', '.join(SCENARIOS)}, or a problem file (.toml)")
+    return SCENARIOS[name](**options)
