@@ -1,5 +1,7 @@
 """Scenario epsilon: a combined sewer network with 11 inflatable dams (pystorms' epsilon)."""
 
+from typing import Any
+
 from stormbo.envs.objectives import Flooding, LoadingExceedance
 from stormbo.envs.swmm import SWMMEnv
 
@@ -18,7 +20,7 @@ class Epsilon(SWMMEnv):
     Decision: the 11 dam settings in [0, 1]. Uncontrolled (all open): 7688.
     """
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any):
         objective = LoadingExceedance("001", "001", "TSS", threshold=1.075)
         objective += sum(Flooding(n, weight=0.0, penalty=1e9) for n in FLOODING_NODES)
         super().__init__(

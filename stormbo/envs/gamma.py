@@ -1,5 +1,7 @@
 """Scenario gamma: a separated stormwater network of 11 basins (pystorms' gamma)."""
 
+from typing import Any
+
 from stormbo.envs.objectives import FinalDepth, Flooding, FlowExceedance
 from stormbo.envs.swmm import SWMMEnv
 
@@ -17,7 +19,7 @@ class Gamma(SWMMEnv):
     Decision: the settings of O1..O4 in [0, 1]. Uncontrolled (all open): 1.211e5.
     """
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any):
         basins = ["1", "2", "3", "4"]
         objective = sum(
             FlowExceedance(f"O{b}", threshold=4.0)
@@ -43,7 +45,7 @@ class GammaPystorms(SWMMEnv):
     Uncontrolled: 4.002e8.
     """
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any):
         basins = [str(i) for i in range(1, 12)]
         objective = sum(FlowExceedance(f"O{b}", threshold=4.0) for b in basins)
         objective += sum(Flooding(b, weight=0.0, penalty=1e6) for b in basins)

@@ -7,11 +7,15 @@ import os
 from pathlib import Path
 from typing import Any
 
+from stormbo.envs.alpha import Alpha
+from stormbo.envs.beta import Beta
+from stormbo.envs.delta import Delta
 from stormbo.envs.epsilon import Epsilon
 from stormbo.envs.gamma import Gamma, GammaPystorms
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.envs.theta import Theta
 from stormbo.envs.uncertain_theta import UncertainTheta
+from stormbo.envs.zeta import Zeta
 
 #: name -> env class; the names of ``stormbo scenarios``.
 SCENARIOS: dict[str, type[SWMMEnv]] = {
@@ -20,6 +24,10 @@ SCENARIOS: dict[str, type[SWMMEnv]] = {
     "epsilon": Epsilon,
     "theta": Theta,
     "uncertain-theta": UncertainTheta,
+    "alpha": Alpha,
+    "beta": Beta,
+    "delta": Delta,
+    "zeta": Zeta,
 }
 
 

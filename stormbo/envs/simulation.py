@@ -15,6 +15,7 @@ to a private temporary directory, removed afterwards; nothing is written next to
 
 from __future__ import annotations
 
+import datetime
 import importlib.util
 import os
 import re
@@ -24,6 +25,7 @@ import time
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 from swmm.toolkit import shared_enum, solver
@@ -47,6 +49,7 @@ _RESULT = {
 }
 QUANTITIES = {kind: sorted(q for k, q in _RESULT if k == kind) for kind in ("link", "node")}
 QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant"])
+QUANTITIES["system"] = ["clock"]  # seconds since the start (objectives.CLOCK), read only if asked
 
 
 class SimulationError(RuntimeError):
@@ -59,7 +62,8 @@ class SimulationError(RuntimeError):
         settings: The link settings of the failed run, when known.
     """
 
-    def __init__(self, message, code=None, messages=(), settings=None):
+    def __init__(self, message: str, code: int | None = None, messages: Sequence[str] = (),
+                 settings: dict[str, float] | None = None):
         super().__init__(message)
         self.code = code
         self.messages = list(messages)
@@ -79,12 +83,16 @@ class Task:
             step, and held for the whole run.
         objective: The objective to evaluate, or None.
         record: Extra per-step readings to return (e.g. basin depths), with the time.
+        reapply: Set the settings again before every step (pystorms' loop), so that
+            SWMM's own switching (pump start-up/shut-off depths, ``[CONTROLS]`` rules)
+            lasts one step at most.
     """
 
     inp: str
     settings: dict[str, float] = field(default_factory=dict)
     objective: Objective | None = None
     record: tuple[Reading, ...] = ()
+    reapply: bool = False
 
 
 @dataclass
@@ -169,6 +177,8 @@ def _simulate(task, reads, final_reads, deferred, tmp, with_time):
         pairs = list(zip(appends, getters))
         times = array("d")
         step = _swmm.swmm_step
+        if task.reapply:
+            step = _reapplying(step, task.settings)
         steps = 0
         while True:
             t = step()
@@ -199,7 +209,23 @@ def _index(kind: int, name: str) -> int:
     return _swmm.project_get_index(kind, name)
 
 
+def _reapplying(step, settings):
+    targets = [(_index(_LINK, link), float(v)) for link, v in settings.items()]
+    set_target = _swmm.link_set_target_setting
+
+    def reapply_and_step():
+        for index, setting in targets:
+            set_target(index, setting)
+        return step()
+
+    return reapply_and_step
+
+
 def _getter(reading: Reading):
+    if reading.kind == "system":  # the clock, in whole seconds as SWMM's date-time gives it
+        now, to_date = _swmm.simulation_get_current_datetime, datetime.datetime
+        start = to_date(*_swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value))
+        return lambda: (to_date(*now()) - start).total_seconds()
     if reading.quantity == "pollutant":
         node = _index(_NODE, reading.id)
         k = _index(_POLLUT, reading.pollutant)
@@ -240,70 +266,3 @@ def _swmm_error(exc: Exception, rpt: str, settings) -> SimulationError:
     code = codes[0] if codes else None
     detail = "; ".join(lines) if lines else text
     return SimulationError(f"SWMM failed: {detail}", code=code, messages=lines or [text], settings=settings)
-
-
-# --- reading an .inp without the engine --------------------------------------------------
-
-_LINK_SECTIONS = {"CONDUITS": "conduit", "ORIFICES": "orifice", "WEIRS": "weir",
-                  "PUMPS": "pump", "OUTLETS": "outlet"}
-_NODE_SECTIONS = {"JUNCTIONS": "junction", "OUTFALLS": "outfall", "STORAGE": "storage",
-                  "DIVIDERS": "divider"}
-
-
-@dataclass
-class Network:
-    r"""The ids an ``.inp`` declares, read as text (no engine, no files written).
-
-    Attributes:
-        links: ``{link id: type}``, type one of conduit, orifice, weir, pump, outlet.
-        nodes: ``{node id: type}``, type one of junction, outfall, storage, divider.
-        pollutants: Pollutant ids.
-        link_nodes: ``{link id: (from node, to node)}``.
-        flow_units: ``FLOW_UNITS`` of ``[OPTIONS]`` (SWMM's default: CFS).
-    """
-
-    links: dict[str, str]
-    nodes: dict[str, str]
-    pollutants: list[str]
-    link_nodes: dict[str, tuple[str, str]]
-    flow_units: str = "CFS"
-
-    @property
-    def length_units(self) -> str:
-        """``"ft"`` for US flow units, ``"m"`` for SI ones (SWMM's convention)."""
-        return "ft" if self.flow_units in ("CFS", "GPM", "MGD") else "m"
-
-    @property
-    def m3_per_s(self) -> float:
-        """Cubic metres per second in one flow unit."""
-        return _M3_PER_S[self.flow_units]
-
-
-_M3_PER_S = {"CFS": 0.0283168, "GPM": 6.30902e-5, "MGD": 0.0438126, "CMS": 1.0, "LPS": 1e-3, "MLD": 0.0115741}
-
-
-def read_network(inp: str | os.PathLike) -> Network:
-    """Read the link, node and pollutant ids of an ``.inp`` file."""
-    links, nodes, pollutants, link_nodes = {}, {}, [], {}
-    flow_units = "CFS"
-    section = None
-    with open(inp, errors="replace") as f:
-        for raw in f:
-            line = raw.split(";", 1)[0].strip()
-            if not line:
-                continue
-            if line.startswith("["):
-                section = line.strip("[] \t").upper()
-                continue
-            tokens = line.split()
-            if section in _LINK_SECTIONS:
-                links[tokens[0]] = _LINK_SECTIONS[section]
-                if len(tokens) >= 3:
-                    link_nodes[tokens[0]] = (tokens[1], tokens[2])
-            elif section in _NODE_SECTIONS:
-                nodes[tokens[0]] = _NODE_SECTIONS[section]
-            elif section == "POLLUTANTS":
-                pollutants.append(tokens[0])
-            elif section == "OPTIONS" and tokens[0].upper() == "FLOW_UNITS" and len(tokens) > 1:
-                flow_units = tokens[1].upper()
-    return Network(links, nodes, pollutants, link_nodes, flow_units)

@@ -26,12 +26,17 @@ from __future__ import annotations
 import csv
 import math
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+
+from stormbo.envs.inp import write_rain
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = [
     "SCS_TYPE_II",
@@ -205,13 +210,13 @@ class StormEnsemble:
     def __len__(self) -> int:
         return self.n_storms
 
-    def __getitem__(self, index) -> StormEnsemble:
+    def __getitem__(self, index: int | slice | Sequence[int]) -> StormEnsemble:
         """A sub-ensemble: ``storms[:5]``, ``storms[[0, 3]]``."""
         rows = np.arange(self.n_storms)[index]
         rows = np.atleast_1d(rows)
         return StormEnsemble(self.intensity[rows], self.step_minutes, tuple(self.names[i] for i in rows))
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         if not isinstance(other, StormEnsemble):
             return NotImplemented
         return (self.step_minutes == other.step_minutes and self.names == other.names
@@ -266,7 +271,7 @@ class StormEnsemble:
             raise ValueError(f"{path}: the 'minute' column must be 0, s, 2s, ... (equal steps from 0)")
         return cls(values.T, step, names)
 
-    def plot(self, ax=None, cumulative: bool = False):
+    def plot(self, ax: Axes | None = None, cumulative: bool = False) -> Figure:
         r"""Every hyetograph (or mass curve) against hours, the heaviest storm darkest.
 
         Args:
@@ -308,65 +313,24 @@ class StormEnsemble:
         gage: str = "1",
         drain_hours: float | None = 12.0,
     ) -> Path:
-        r"""Write a copy of ``base_inp`` whose rain gage ``gage`` reads storm ``index``.
-
-        The gage's TIMESERIES is replaced by the storm (one point per step, value held
-        over the step, a final 0), the gage's format set to INTENSITY and its interval
-        to ``step_minutes`` (SWMM requires the interval of an INTENSITY/VOLUME gage to
-        match its series' steps), and ``END_DATE``/``END_TIME`` set to the start plus
-        the storm plus ``drain_hours`` (None keeps the network's own end). Everything
-        else is kept, line by line. The series times are hours:minutes from the start
-        of the simulation.
+        r"""Write a copy of ``base_inp`` whose rain gage ``gage`` reads storm ``index``
+        (its series replaced, the run ending ``drain_hours`` after the storm; see
+        :func:`stormbo.envs.inp.write_rain`).
 
         Args:
             base_inp: The network (read, never written).
             path: Where to write the copy.
             index: Storm index in ``[0, n_storms)``.
             gage: Id of the rain gage to rewrite; it must read a TIMESERIES.
-            drain_hours: Simulated hours after the storm, > 0, or None.
+            drain_hours: Simulated hours after the storm, > 0, or None (the network's end).
 
         Returns:
             The path written.
         """
         if not (isinstance(index, (int, np.integer)) and 0 <= index < self.n_storms):
             raise ValueError(f"storm index must be an integer in [0, {self.n_storms}), got {index!r}")
-        text = Path(base_inp).read_text()
-        lines = text.splitlines()
-        sections = _sections(lines)
-        if "RAINGAGES" not in sections or "TIMESERIES" not in sections:
-            raise ValueError(f"{base_inp} has no [RAINGAGES] or [TIMESERIES] section")
-        series = None
-        for i in sections["RAINGAGES"]:
-            tokens = _tokens(lines[i])
-            if tokens and tokens[0] == gage:
-                if len(tokens) < 6 or tokens[4].upper() != "TIMESERIES":
-                    raise ValueError(f"rain gage {gage!r} of {base_inp} does not read a TIMESERIES")
-                series = tokens[5]
-                lines[i] = f"{gage:<16} INTENSITY {_hhmm(self.step_minutes):<8} {tokens[3]:<8} TIMESERIES {series}"
-        if series is None:
-            raise ValueError(f"no rain gage {gage!r} in {base_inp}")
-        keep = [i for i in sections["TIMESERIES"] if not (_tokens(lines[i]) and _tokens(lines[i])[0] == series)]
-        new_series = [f"{series:<16} {_hhmm(k * self.step_minutes):<10} {float(v)!r}"
-                      for k, v in enumerate(self.intensity[index])]
-        new_series.append(f"{series:<16} {_hhmm(self.duration_minutes):<10} 0.0")
-        body = [lines[i] for i in keep]
-        first = min(sections["TIMESERIES"]) if sections["TIMESERIES"] else None
-        out = []
-        for i, line in enumerate(lines):
-            if i in sections["TIMESERIES"]:
-                if i == first:
-                    out.extend(body + new_series)
-                continue
-            out.append(line)
-            if first is None and line.strip().upper() == "[TIMESERIES]":
-                out.extend(new_series)
-        if drain_hours is not None:
-            if not (math.isfinite(drain_hours) and drain_hours > 0):
-                raise ValueError(f"drain_hours must be > 0 or None, got {drain_hours!r}")
-            out = _set_end(out, self.duration_minutes + drain_hours * 60.0)
-        path = Path(path)
-        path.write_text("\n".join(out) + "\n")
-        return path
+        return write_rain(base_inp, path, self.intensity[index], self.step_minutes, gage=gage,
+                          drain_hours=drain_hours)
 
 
 # --- helpers ----------------------------------------------------------------------------
@@ -392,57 +356,3 @@ def _n_steps(duration_hours: float, step_minutes: int) -> int:
     if n < 1 or abs(n * step_minutes - total) > 1e-9:
         raise ValueError(f"step_minutes={step_minutes} does not divide a {duration_hours} h storm")
     return int(n)
-
-
-def _hhmm(minutes: float) -> str:
-    minutes = int(round(minutes))
-    return f"{minutes // 60}:{minutes % 60:02d}"
-
-
-def _tokens(line: str) -> list[str]:
-    return line.split(";", 1)[0].split()
-
-
-def _sections(lines: list[str]) -> dict[str, list[int]]:
-    """``{SECTION: indices of its content lines}`` (headers excluded, comments included)."""
-    sections, current = {}, None
-    for i, line in enumerate(lines):
-        s = line.strip()
-        if s.startswith("["):
-            current = s.strip("[] \t").upper()
-            sections.setdefault(current, [])
-            continue
-        if current is not None:
-            sections[current].append(i)
-    return sections
-
-
-_DATE = re.compile(r"^(\d{1,2})/(\d{1,2})/(\d{4})$")
-
-
-def _set_end(lines: list[str], minutes_after_start: float) -> list[str]:
-    import datetime as dt
-
-    options = {}
-    for i, line in enumerate(lines):
-        tokens = _tokens(line)
-        if len(tokens) >= 2 and tokens[0].upper() in ("START_DATE", "START_TIME", "END_DATE", "END_TIME"):
-            options[tokens[0].upper()] = (i, tokens[1])
-    if "START_DATE" not in options:
-        raise ValueError("the network has no START_DATE option")
-    m = _DATE.match(options["START_DATE"][1])
-    if not m:
-        raise ValueError(f"unreadable START_DATE {options['START_DATE'][1]!r} (expected MM/DD/YYYY)")
-    start = dt.datetime(int(m.group(3)), int(m.group(1)), int(m.group(2)))
-    if "START_TIME" in options:
-        parts = [int(p) for p in options["START_TIME"][1].split(":")] + [0, 0]
-        start += dt.timedelta(hours=parts[0], minutes=parts[1], seconds=parts[2])
-    end = start + dt.timedelta(minutes=minutes_after_start)
-    values = {"END_DATE": end.strftime("%m/%d/%Y"), "END_TIME": end.strftime("%H:%M:%S")}
-    lines = list(lines)
-    for key, value in values.items():  # replace first, then insert (indices stay valid)
-        if key in options:
-            lines[options[key][0]] = f"{key:<20} {value}"
-    missing = [f"{key:<20} {value}" for key, value in values.items() if key not in options]
-    at = options["START_DATE"][0] + 1
-    return lines[:at] + missing + lines[at:]

@@ -17,14 +17,23 @@ import sys
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from stormbo.envs.inp import read_network
 from stormbo.envs.objectives import Objective, Reading
-from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, read_network, resolve_inp, run
+from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, resolve_inp, run
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    import torch
 
 _SETTABLE = ("orifice", "weir", "pump", "outlet")
+
+#: ``callback(row, value, seconds)``, called as each simulation of a batch finishes.
+Callback = Callable[[int, float, float], None]
 
 
 class SWMMEnv:
@@ -104,13 +113,13 @@ class SWMMEnv:
         return len(self.controls)
 
     @property
-    def bounds(self):
+    def bounds(self) -> torch.Tensor:
         """``2 x d`` double tensor: settings lie in [0, 1]."""
         import torch
 
         return torch.stack([torch.zeros(self.dim), torch.ones(self.dim)]).to(torch.double)
 
-    def __call__(self, X):
+    def __call__(self, X: ArrayLike | torch.Tensor) -> torch.Tensor:
         r"""Performance of each decision (lower is better).
 
         Args:
@@ -121,7 +130,8 @@ class SWMMEnv:
         """
         return self.evaluate(X)
 
-    def evaluate(self, X, executor: Executor | None = None, callback=None):
+    def evaluate(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None,
+                 callback: Callback | None = None) -> torch.Tensor:
         r"""Like ``env(X)``, on any ``concurrent.futures.Executor``.
 
         Args:
@@ -145,14 +155,15 @@ class SWMMEnv:
         values = self.values(X, executor=executor, callback=callback)
         return torch.tensor(values, dtype=torch.double).reshape(-1, 1)
 
-    def values(self, X, executor: Executor | None = None, callback=None) -> np.ndarray:
+    def values(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None,
+               callback: Callback | None = None) -> np.ndarray:
         """Like :meth:`evaluate`, as an ``n`` numpy array (no torch needed)."""
         x = self.check(X)
         report = None if callback is None else (lambda i, r: callback(i, r.value, r.seconds))
         results = self._run([self._task(row) for row in x], executor, report)
         return np.array([r.value for r in results], dtype=np.float64)
 
-    def check(self, X) -> np.ndarray:
+    def check(self, X: ArrayLike | torch.Tensor) -> np.ndarray:
         r"""Validate decisions and return them as an ``n x d`` float64 array.
 
         Raises:
@@ -181,7 +192,7 @@ class SWMMEnv:
 
     # --- one decision in detail -------------------------------------------------------------
 
-    def simulate(self, x=None):
+    def simulate(self, x: ArrayLike | None = None) -> pd.DataFrame:
         r"""The time series of one decision, for plots.
 
         Args:
@@ -209,6 +220,20 @@ class SWMMEnv:
         frame.index.name = "time"
         frame.attrs.update(performance=result.value, steps=result.steps, settings=settings)
         return frame
+
+    def summary(self, x: ArrayLike | None = None) -> pd.Series:
+        r"""Peaks, volumes above the thresholds and flooded volumes of one decision.
+
+        Args:
+            x: ``d`` settings (default None: the uncontrolled network).
+
+        Returns:
+            A float ``pandas.Series``, ``summarize(self, self.simulate(x))`` (see
+            :func:`stormbo.envs.summary.summarize` for its rows).
+        """
+        from stormbo.envs.summary import summarize
+
+        return summarize(self, self.simulate(x))
 
     def uncontrolled(self) -> float:
         """Performance with the controls left at the ``.inp``'s own settings (the baseline)."""
@@ -273,13 +298,13 @@ class SWMMEnv:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
 
-    def close(self):
+    def close(self) -> None:
         """Stop the env's worker processes (a later call starts new ones)."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def __enter__(self):
+    def __enter__(self) -> SWMMEnv:
         return self
 
     def __exit__(self, *exc):
@@ -297,7 +322,7 @@ class SWMMEnv:
 class InlineExecutor(Executor):
     """Runs each task at once in this process (``SWMMEnv(max_workers=0)``)."""
 
-    def submit(self, fn, /, *args, **kwargs) -> Future:
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
         future = Future()
         try:
             future.set_result(fn(*args, **kwargs))
@@ -332,6 +357,8 @@ def _check_settable(network, link: str, where: str):
 
 
 def _check_reading(network, reading: Reading, where: str):
+    if reading.kind == "system" and reading.id == "" and reading.quantity in QUANTITIES["system"]:
+        return  # the simulation clock (objectives.CLOCK)
     objects = network.links if reading.kind == "link" else network.nodes
     if reading.kind not in QUANTITIES:
         raise ValueError(f"unknown kind {reading.kind!r} in {reading}: use 'link' or 'node'")

@@ -1,5 +1,7 @@
 """Scenario theta: two basins in parallel draining to one outlet (pystorms' theta)."""
 
+from typing import Any
+
 from stormbo.envs.objectives import Flooding, FlowExceedance
 from stormbo.envs.swmm import SWMMEnv
 
@@ -15,7 +17,7 @@ class Theta(SWMMEnv):
     Decision: the settings of valves 1 and 2 in [0, 1]. Uncontrolled: 1630.34.
     """
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any):
         objective = FlowExceedance("8", threshold=0.5, weight=10.0)
         objective += Flooding("P1", weight=0.0, penalty=1e6) + Flooding("P2", weight=0.0, penalty=1e6)
         super().__init__("pystorms:theta", controls=["1", "2"], objective=objective, name="theta", **kwargs)

@@ -18,13 +18,18 @@ import tempfile
 import weakref
 from concurrent.futures import Executor
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from stormbo.envs.objectives import Exp, Flooding, FlowExceedance, PerInflow
 from stormbo.envs.simulation import Task, resolve_inp
 from stormbo.envs.storms import StormEnsemble
-from stormbo.envs.swmm import SWMMEnv
+from stormbo.envs.swmm import Callback, SWMMEnv
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = ["UncertainTheta", "default_storms", "DEFAULT_MEAN_DEPTH_MM", "DEFAULT_DEPTH_CV"]
 
@@ -110,7 +115,7 @@ class UncertainTheta(SWMMEnv):
         seed: int = 0,
         threshold: float = 1.0,
         drain_hours: float = 12.0,
-        **kwargs,
+        **kwargs: Any,
     ):
         if storms is None:
             storms = default_storms(n_storms)
@@ -177,7 +182,7 @@ class UncertainTheta(SWMMEnv):
 
     # --- evaluations ------------------------------------------------------------------------
 
-    def values(self, X, executor: Executor | None = None, callback=None) -> np.ndarray:
+    def values(self, X: ArrayLike, executor: Executor | None = None, callback: Callback | None = None) -> np.ndarray:
         r"""Performance of each decision under one storm drawn per row (``n`` numpy array).
 
         ``env(X)`` and ``env.evaluate(X)`` go through here; the draws are in
@@ -187,7 +192,8 @@ class UncertainTheta(SWMMEnv):
         storms = self.draw(len(x))
         return self.storm_values(x, storms, executor=executor, callback=callback)
 
-    def storm_values(self, X, storms, executor: Executor | None = None, callback=None) -> np.ndarray:
+    def storm_values(self, X: ArrayLike, storms: ArrayLike | int, executor: Executor | None = None,
+                     callback: Callback | None = None) -> np.ndarray:
         r"""Performance of row ``i`` of ``X`` under storm ``storms[i]`` (no draw).
 
         Args:
@@ -210,7 +216,8 @@ class UncertainTheta(SWMMEnv):
         results = self._run(tasks, executor, report)
         return np.array([r.value for r in results], dtype=np.float64)
 
-    def evaluate_storms(self, X, executor: Executor | None = None, callback=None) -> np.ndarray:
+    def evaluate_storms(self, X: ArrayLike, executor: Executor | None = None,
+                        callback: Callable[[int, int, float, float], None] | None = None) -> np.ndarray:
         r"""Performance of every decision under every storm, in parallel.
 
         Args:
@@ -235,7 +242,7 @@ class UncertainTheta(SWMMEnv):
 
     # --- one decision in detail -----------------------------------------------------------
 
-    def simulate(self, x=None, storm: int = 0):
+    def simulate(self, x: ArrayLike | None = None, storm: int = 0) -> pd.DataFrame:
         r"""Time series of one decision under storm ``storm`` (see :meth:`SWMMEnv.simulate`);
         ``df.attrs["storm"]`` names the storm index."""
         frame = SWMMEnv.simulate(self._on_storm(storm), x)
@@ -254,7 +261,7 @@ class UncertainTheta(SWMMEnv):
 
     # --- lifetime ---------------------------------------------------------------------------
 
-    def close(self):
+    def close(self) -> None:
         """Stop the worker processes and remove the storm files (both come back on use)."""
         super().close()
         if self._finalizer is not None:

@@ -1,31 +1,39 @@
 r"""Uncertainty quantification under a storm ensemble (paper Section 4.2, Fig. 6).
 
-See :mod:`stormbo.uq.experiment`; ``stormbo uq --out DIR`` runs it.
+One basin (theta's P1, :class:`~stormbo.envs.UncertainTheta`) experiences one storm of an
+ensemble, drawn uniformly at each evaluation; the performance of a valve opening is then a
+random variable whose spread depends on the opening. The experiment asks whether a GP
+surrogate learns that spread from noisy evaluations. Its parts:
+
+- :mod:`stormbo.uq.grid`: the empirical truth, every opening of a grid under every storm
+  (cached), its mean and std per opening, the evidence that the noise depends on the opening;
+- :mod:`stormbo.uq.sampling`: BO's and uniform samples, one random storm each;
+- :mod:`stormbo.uq.metrics`: the models fitted to them, their predictions on the grid,
+  ``std_error`` and ``coverage95``;
+- :mod:`stormbo.uq.recommendation`: the risk-aware decision, its numbers and its wording;
+- :mod:`stormbo.uq.io`: :class:`UQResult` and its files;
+- :mod:`stormbo.uq.run`: :func:`run_uq`, the whole experiment (``stormbo uq --out DIR``).
+
+The figure (the paper's Fig. 6) is :func:`stormbo.plotting.plot_uq`.
 """
 
-from stormbo.uq.experiment import (
+from stormbo.plotting import plot_uq
+from stormbo.uq.grid import empirical_outcomes, empirical_summary, noise_dependence, valve_grid
+from stormbo.uq.io import UQResult, read_table, read_uq, write_table, write_uq
+from stormbo.uq.metrics import fit_model, predict, sampled_valves, uq_metrics
+from stormbo.uq.recommendation import (
     RiskAwareRecommendation,
-    UQConfig,
-    UQResult,
-    bo_samples,
-    empirical_outcomes,
-    empirical_summary,
-    fit_model,
+    describe_model,
+    describe_risk,
     model_recommendation,
-    noise_dependence,
-    plot_uq,
-    predict,
     risk_aware,
-    read_uq,
-    run_uq,
-    sampled_valves,
-    uniform_samples,
-    uq_metrics,
-    valve_grid,
 )
+from stormbo.uq.run import UQConfig, run_uq
+from stormbo.uq.sampling import bo_samples, samples_frame, uniform_samples
 
 __all__ = [
-    "RiskAwareRecommendation", "UQConfig", "UQResult", "bo_samples", "empirical_outcomes", "empirical_summary",
-    "fit_model", "model_recommendation", "noise_dependence", "plot_uq", "predict", "read_uq", "risk_aware", "run_uq", "sampled_valves",
-    "uniform_samples", "uq_metrics", "valve_grid",
+    "RiskAwareRecommendation", "UQConfig", "UQResult", "bo_samples", "describe_model", "describe_risk",
+    "empirical_outcomes", "empirical_summary", "fit_model", "model_recommendation", "noise_dependence", "plot_uq",
+    "predict", "read_table", "read_uq", "risk_aware", "run_uq", "sampled_valves", "samples_frame",
+    "uniform_samples", "uq_metrics", "valve_grid", "write_table", "write_uq",
 ]

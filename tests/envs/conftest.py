@@ -15,10 +15,11 @@ def imports_torch(code: str) -> bool:
     return out.stdout.strip().splitlines()[-1] == "True"
 
 
-def oracle(name, actions):
-    """pystorms' own step loop (``gamma4``: the paper's code's loss), in a subprocess."""
+def oracle(name, actions, inp=None):
+    """pystorms' own step loop (``gamma4``: the paper's code's loss), in a subprocess
+    (on a copy of ``inp`` instead of pystorms' network if given)."""
     out = subprocess.run(
-        [sys.executable, str(ORACLE), name, ",".join(repr(float(a)) for a in actions)],
+        [sys.executable, str(ORACLE), name, ",".join(repr(float(a)) for a in actions)] + ([str(inp)] if inp else []),
         capture_output=True, text=True, timeout=600,
     )
     assert out.returncode == 0, out.stderr[-3000:]
@@ -28,3 +29,25 @@ def oracle(name, actions):
 @pytest.fixture(scope="session")
 def pystorms_oracle():
     return oracle
+
+
+def pystorms_config(name: str) -> dict:
+    """pystorms' own configuration of scenario ``name`` (its action space, its performance targets)."""
+    import yaml
+    from pystorms.config import load_config
+
+    with open(load_config(name)) as f:
+        return yaml.load(f, yaml.FullLoader)
+
+
+_TARGET = {"flow": "flow", "flooding": "flooding", "depthN": "depth", "loading": "pollutant"}
+
+
+def pystorms_targets(name: str) -> set[tuple[str, str]]:
+    """``{(id, quantity)}`` of pystorms' performance targets, in :class:`Reading`'s words."""
+    return {(i, _TARGET[q]) for i, q in pystorms_config(name)["performance_targets"]}
+
+
+def objective_targets(env) -> set[tuple[str, str]]:
+    """``{(id, quantity)}`` that an env's objective reads (per step and at the end)."""
+    return {(r.id, r.quantity) for r in env.objective.readings + env.objective.final_readings}

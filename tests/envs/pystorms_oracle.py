@@ -6,7 +6,11 @@ Run as a script in a subprocess (pystorms allows one scenario per process)::
 
 prints a JSON object with ``value``, the objective the reference computes. pystorms writes
 its report next to the network it runs, so the network is copied to a temporary directory
-first: nothing is written into site-packages.
+first: nothing is written into site-packages. A third argument names the ``.inp`` to run
+instead of pystorms' own (a scenario's private copy, e.g. delta's, whose shipped file does
+not load on SWMM 5.2)::
+
+    python pystorms_oracle.py delta 0.1,0.2,0.3,0.4,0.5 /tmp/stormbo-copy-xyz/delta.inp
 """
 
 import importlib
@@ -22,18 +26,18 @@ import pandas as pd
 from pystorms.networks import load_network
 
 
-def scenario(name, tmp):
-    """pystorms' scenario ``name`` running on a private copy of its network."""
+def scenario(name, tmp, inp=None):
+    """pystorms' scenario ``name`` running on a private copy of its network (or of ``inp``)."""
     module = importlib.import_module(f"pystorms.scenarios.{name}")
     copy = Path(tmp) / f"{name}.inp"
-    shutil.copy(load_network(name), copy)
+    shutil.copy(inp or load_network(name), copy)
     module.load_network = lambda _name: str(copy)
     return getattr(module, name)()
 
 
-def pystorms_loop(name, actions, tmp):
+def pystorms_loop(name, actions, tmp, inp=None):
     """pystorms' ``performance()`` after its own step loop (``actions`` set every step)."""
-    env = scenario(name, tmp)
+    env = scenario(name, tmp, inp)
     done = False
     while not done:
         done = env.step(actions)
@@ -69,12 +73,13 @@ def paper_gamma4(actions, tmp):
 
 def main():
     name, actions = sys.argv[1], np.array([float(a) for a in sys.argv[2].split(",")])
+    inp = sys.argv[3] if len(sys.argv) > 3 else None
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         if name == "gamma4":
             value = paper_gamma4(actions, tmp)
         else:
-            value = pystorms_loop(name, actions, tmp)
+            value = pystorms_loop(name, actions, tmp, inp)
     print(json.dumps({"value": float(value), "seconds": time.perf_counter() - t0}))
 
 

@@ -2,11 +2,13 @@ import numpy as np
 import pytest
 
 from stormbo.envs import Epsilon
+from tests.envs.conftest import objective_targets, pystorms_config, pystorms_targets
 
 
-def test_epsilon_controls():
+def test_epsilon_controls_and_reads_what_pystorms_epsilon_does():
     env = Epsilon()
-    assert env.controls == tuple(f"ISD{i:03d}" for i in range(1, 12))
+    assert list(env.controls) == pystorms_config("epsilon")["action_space"]
+    assert objective_targets(env) == pystorms_targets("epsilon")
     assert env.bounds.shape == (2, 11)
 
 

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from stormbo.envs import Gamma, GammaPystorms
+from tests.envs.conftest import objective_targets, pystorms_config, pystorms_targets
 
 
 @pytest.fixture(scope="module")
@@ -11,9 +12,18 @@ def gamma():
 
 
 def test_gamma_is_the_papers_scenario(gamma):
-    assert gamma.controls == ("O1", "O2", "O3", "O4")
-    assert gamma.fixed == {f"O{i}": 1.0 for i in range(5, 12)}
+    valves = pystorms_config("gamma")["action_space"]  # O1..O11, upstream of basins 1..11
+    assert list(gamma.controls) == valves[:4]  # the paper controls the 4 most downstream ones
+    assert gamma.fixed == {v: 1.0 for v in valves[4:]}  # and leaves the others open
+    basins = {gamma.network.link_nodes[v][0] for v in gamma.controls}
+    assert objective_targets(gamma) == {t for t in pystorms_targets("gamma") if t[0] in basins | set(gamma.controls)}
     assert [r.id for r in gamma.record if r.quantity == "depth"] == ["1", "2", "3", "4"]
+
+
+def test_gamma_pystorms_controls_and_reads_what_pystorms_gamma_does():
+    env = GammaPystorms()
+    assert list(env.controls) == pystorms_config("gamma")["action_space"]
+    assert objective_targets(env) == pystorms_targets("gamma")
 
 
 def test_gamma_equals_the_papers_code_on_pystorms_loop(gamma, pystorms_oracle):
@@ -28,5 +38,4 @@ def test_gamma_equals_the_papers_code_on_pystorms_loop(gamma, pystorms_oracle):
 def test_gamma_pystorms_equals_pystorms_gamma(pystorms_oracle):
     x = np.random.default_rng(12).random(11)
     with GammaPystorms() as env:
-        assert env.dim == 11
         assert env(x).item() == pytest.approx(pystorms_oracle("gamma", x), rel=1e-9, abs=0.0)

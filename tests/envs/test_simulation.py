@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from stormbo.envs import Gamma, GammaPystorms, Theta
-from stormbo.envs.simulation import SimulationError, Task, read_network, resolve_inp, run
+from stormbo.envs.simulation import SimulationError, Task, run
 from tests.envs.conftest import imports_torch
 
 
@@ -31,14 +31,6 @@ def test_swmm_error_carries_code_and_message(tmp_path):
     assert info.value.code == 211
     assert any("211" in m for m in info.value.messages)
     assert list(tmp_path.iterdir()) == [bad]  # nothing written next to the .inp
-
-
-def test_read_network_lists_ids():
-    net = read_network(resolve_inp("pystorms:gamma"))
-    assert net.links["O1"] == "orifice" and net.links["2C1"] == "conduit"
-    assert net.nodes["1"] == "storage" and net.nodes["O"] == "outfall"
-    assert net.link_nodes["O1"][0] == "1"
-    assert read_network(resolve_inp("pystorms:epsilon")).pollutants == ["TSS"]
 
 
 def test_simulation_side_does_not_import_torch():

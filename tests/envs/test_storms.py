@@ -76,14 +76,17 @@ def test_ensemble_rejects_bad_tables(tmp_path):
         StormEnsemble(np.ones((2, 3)), 5, names=("a", "a"))
 
 
-def test_plot_returns_a_figure():
+def test_plot_draws_every_storm():
     import matplotlib.pyplot as plt
 
     storms = StormEnsemble.scs_type_ii(4, seed=0)
-    for cumulative in (False, True):
-        fig = storms.plot(cumulative=cumulative)
-        assert fig.axes[0].has_data()
-        plt.close(fig)
+    fig = storms.plot()
+    assert len(fig.axes[0].patches) == 4  # one step outline per storm
+    plt.close(fig)
+    fig = storms.plot(cumulative=True)
+    ends = sorted(line.get_ydata()[-1] for line in fig.axes[0].lines)  # each mass curve ends at its depth
+    assert ends == pytest.approx(sorted(storms.depths), rel=1e-12)
+    plt.close(fig)
 
 
 def _rainfall_seen_by_swmm(inp):
@@ -113,7 +116,8 @@ def test_written_network_rains_the_storm_and_ends_after_drain_hours(tmp_path):
     inp = str(storms.write_inp(THETA, tmp_path / "s1.inp", 1, drain_hours=3.0))
     with open(inp) as f:
         text = f.read()
-    assert "INTENSITY 0:15" in text and "END_DATE             02/25/2018" in text and "END_TIME             09:00:00" in text
+    assert "INTENSITY 0:15" in text
+    assert "END_DATE             02/25/2018" in text and "END_TIME             09:00:00" in text
     assert text.count("\nT ") == storms.n_steps + 1  # the old series is gone
     rain, times, end = _rainfall_seen_by_swmm(inp)
     assert tuple(end[:5]) == (2018, 2, 25, 9, 0)

@@ -150,4 +150,7 @@ def test_simulate_returns_the_series_of_the_objective(theta):
     assert frame.attrs["performance"] == theta(x).item()
     assert frame.attrs["steps"] == len(frame) + 1  # the last step routes nothing
     assert frame["depth P1"].max() > 0
+    # the frame holds every routed step: with the last one repeated, the objective is the env's
+    series = {r: np.append(frame[r.label].to_numpy(), frame[r.label].iloc[-1]) for r in theta.objective.readings}
+    assert theta.objective.value(series) == frame.attrs["performance"]
     assert theta.simulate().attrs["performance"] == theta.uncontrolled()

@@ -2,6 +2,13 @@ import numpy as np
 import pytest
 
 from stormbo.envs import Theta
+from tests.envs.conftest import objective_targets, pystorms_config, pystorms_targets
+
+
+def test_theta_controls_and_reads_what_pystorms_theta_does():
+    env = Theta()
+    assert list(env.controls) == pystorms_config("theta")["action_space"]
+    assert objective_targets(env) == pystorms_targets("theta")
 
 
 def test_theta_equals_pystorms_theta(pystorms_oracle):

@@ -6,7 +6,7 @@ import tempfile
 import numpy as np
 import pytest
 
-from stormbo.envs import SCENARIOS, Exp, Flooding, FlowExceedance, PerInflow, Reading, StormEnsemble, UncertainTheta
+from stormbo.envs import SCENARIOS, Exp, Flooding, FlowExceedance, PerInflow, Reading, UncertainTheta
 from stormbo.envs.uncertain_theta import default_storms
 from tests.envs.conftest import imports_torch
 
@@ -141,7 +141,3 @@ def test_simulation_side_stays_torch_free():
         "env.close()"
     )
     assert not imports_torch(code)
-
-
-def test_storm_ensemble_is_exported():
-    assert StormEnsemble is default_storms(2).__class__

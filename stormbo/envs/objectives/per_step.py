@@ -1,109 +1,13 @@
-r"""Objectives: sums of per-routing-step terms, composed with ``+``.
-
-A term reads a few SWMM quantities after every ``swmm_step`` (the last one included, as
-pystorms and the paper's code do) and reduces them to one number; an objective is the sum
-of its terms. Lower is better. Every scenario in :mod:`stormbo.envs` is built from these
-public terms, so a user can rebuild (or change) any of them::
-
-    >>> from stormbo.envs.objectives import FlowExceedance, Flooding, FinalDepth
-    >>> objective = FlowExceedance("O1", threshold=4.0) + Flooding("1", weight=1e4)
-    >>> objective += FinalDepth("1", above=0.1, weight=1e3)
-
-Quantities are in the model's own units (``FLOW_UNITS`` of the ``.inp``: cfs for the
-pystorms networks, depths in ft). The penalties are summed per routing step, not
-weighted by time, exactly as pystorms does; the number of steps depends on the control
-(SWMM's variable step), which is part of the objective's definition.
-
-Terms only describe what to read and how to reduce it: the simulation side
-(:mod:`stormbo.envs.simulation`) does the reading, so this module imports numpy only.
-"""
+r"""Per-step terms: a penalty summed over the routing steps, not weighted by time (as
+pystorms' gamma, epsilon and theta do), and the wrappers :class:`PerInflow`, :class:`Exp`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-# Unit factor pystorms uses for loading: concentration (mg/L) x flow (cfs) -> kg/s.
-MG_PER_L_CFS_TO_KG_PER_S = 28.3168 / 10**6
-
-
-@dataclass(frozen=True)
-class Reading:
-    r"""One SWMM quantity read after every routing step.
-
-    Args:
-        kind: ``"link"`` or ``"node"``.
-        id: The object's id in the ``.inp``.
-        quantity: ``"flow"``, ``"depth"`` (links or nodes), ``"flooding"`` (node overflow
-            rate), ``"inflow"`` (node total inflow) or ``"pollutant"`` (node
-            concentration, with ``pollutant`` naming it).
-        pollutant: The pollutant's id, for ``quantity="pollutant"``.
-    """
-
-    kind: str
-    id: str
-    quantity: str
-    pollutant: str | None = None
-
-    @property
-    def label(self) -> str:
-        """Column name in :meth:`SWMMEnv.simulate`'s DataFrame, e.g. ``"flow O1"``."""
-        what = self.pollutant if self.quantity == "pollutant" else self.quantity
-        return f"{what} {self.id}"
-
-
-class Objective:
-    r"""A sum of terms; lower is better. Build it with ``+`` from terms."""
-
-    def __init__(self, terms):
-        self.terms: tuple[Term, ...] = tuple(terms)
-
-    def __add__(self, other: Term | Objective) -> Objective:
-        other_terms = other.terms if isinstance(other, Objective) else (other,)
-        return Objective(self.terms + tuple(other_terms))
-
-    def __radd__(self, other):  # sum([...]) starts from 0
-        if other == 0:
-            return self
-        return NotImplemented
-
-    @property
-    def readings(self) -> tuple[Reading, ...]:
-        """Per-step readings the terms need, without repeats, in order of first use."""
-        return tuple(dict.fromkeys(r for t in self.terms for r in t.readings))
-
-    @property
-    def final_readings(self) -> tuple[Reading, ...]:
-        """Readings needed only after the last step."""
-        return tuple(dict.fromkeys(r for t in self.terms for r in t.final_readings))
-
-    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
-        """The objective from the per-step series (``n_steps`` each); final readings
-        are the series' last values."""
-        return float(sum(t.value(series) for t in self.terms))
-
-    def __repr__(self) -> str:
-        return " + ".join(repr(t) for t in self.terms)
-
-
-class Term(Objective):
-    r"""Base of all terms: a one-term objective that knows its readings."""
-
-    readings: tuple[Reading, ...] = ()
-    final_readings: tuple[Reading, ...] = ()
-
-    def __init__(self):
-        super().__init__((self,))
-
-    def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover
-        raise NotImplementedError
-
-    def __repr__(self) -> str:
-        hidden = ("terms", "readings", "final_readings")
-        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if k not in hidden)
-        return f"{type(self).__name__}({args})"
+from stormbo.envs.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Objective, Reading, Term
 
 
 class FlowExceedance(Term):
@@ -120,7 +24,7 @@ class FlowExceedance(Term):
         self.readings = (Reading("link", self.link, "flow"),)
         super().__init__()
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         excess = series[self.readings[0]] - self.threshold
         return self.weight * float(np.sum(excess[excess > 0.0]))
 
@@ -142,7 +46,7 @@ class Flooding(Term):
         self.readings = (Reading("node", self.node, "flooding"),)
         super().__init__()
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         f = series[self.readings[0]]
         flooded = f[f > 0.0]
         return self.weight * float(np.sum(flooded)) + self.penalty * flooded.size
@@ -165,7 +69,7 @@ class FinalDepth(Term):
         self.final_readings = (Reading("node", self.node, "depth"),)
         super().__init__()
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         d = float(series[self.final_readings[0]][-1])
         return self.weight * d + self.penalty if d > self.above else 0.0
 
@@ -203,14 +107,14 @@ class LoadingExceedance(Term):
         )
         super().__init__()
 
-    def loading(self, series) -> np.ndarray:
+    def loading(self, series: Mapping[Reading, np.ndarray]) -> np.ndarray:
         """Per-step load (kg/s with the default factor), ``n_steps``."""
-        c, q = (series[r] for r in self.readings)
+        c, q = (series[r] for r in self.readings[:2])
         if self.factor == MG_PER_L_CFS_TO_KG_PER_S:  # pystorms' exact order of operations
             return c * q * 28.3168 / 10**6
         return c * q * self.factor
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         excess = self.loading(series) - self.threshold
         return self.weight * float(np.sum(excess[excess > 0.0]))
 
@@ -241,7 +145,7 @@ class PerInflow(Term):
         self.final_readings = tuple(term.final_readings)
         super().__init__()
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         top = self.term.value(series)
         total = float(np.sum(series[self.inflow]))
         if total > 0.0:
@@ -273,7 +177,7 @@ class Exp(Term):
         self.final_readings = objective.final_readings
         super().__init__()
 
-    def value(self, series):
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         return self.scale * float(np.exp(self.objective.value(series)))
 
     def __repr__(self) -> str:

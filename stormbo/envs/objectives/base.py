@@ -1,0 +1,129 @@
+r"""The parts every term is made of: :class:`Reading`, :class:`Objective`, :class:`Term`,
+the simulation clock :data:`CLOCK` and :func:`step_lengths` for time-weighted terms."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+# Unit factor pystorms uses for loading: concentration (mg/L) x flow (cfs) -> kg/s.
+MG_PER_L_CFS_TO_KG_PER_S = 28.3168 / 10**6
+
+
+@dataclass(frozen=True)
+class Reading:
+    r"""One SWMM quantity read after every routing step.
+
+    Args:
+        kind: ``"link"``, ``"node"``, or ``"system"`` (only :data:`CLOCK`).
+        id: The object's id in the ``.inp`` (``""`` for the system).
+        quantity: ``"flow"``, ``"depth"`` (links or nodes), ``"flooding"`` (node overflow
+            rate), ``"inflow"`` (node total inflow) or ``"pollutant"`` (node
+            concentration, with ``pollutant`` naming it); ``"clock"`` for the system.
+        pollutant: The pollutant's id, for ``quantity="pollutant"``.
+    """
+
+    kind: str
+    id: str
+    quantity: str
+    pollutant: str | None = None
+
+    @property
+    def label(self) -> str:
+        """Column name in :meth:`SWMMEnv.simulate`'s DataFrame, e.g. ``"flow O1"``."""
+        what = self.pollutant if self.quantity == "pollutant" else self.quantity
+        return f"{what} {self.id}" if self.id else what
+
+
+class Objective:
+    r"""A sum of terms; lower is better. Build it with ``+`` from terms."""
+
+    def __init__(self, terms: Iterable[Term]):
+        self.terms: tuple[Term, ...] = tuple(terms)
+
+    def __add__(self, other: Term | Objective) -> Objective:
+        other_terms = other.terms if isinstance(other, Objective) else (other,)
+        return Objective(self.terms + tuple(other_terms))
+
+    def __radd__(self, other: Any) -> Objective:  # sum([...]) starts from 0
+        if other == 0:
+            return self
+        return NotImplemented
+
+    @property
+    def readings(self) -> tuple[Reading, ...]:
+        """Per-step readings the terms need, without repeats, in order of first use."""
+        return tuple(dict.fromkeys(r for t in self.terms for r in t.readings))
+
+    @property
+    def final_readings(self) -> tuple[Reading, ...]:
+        """Readings needed only after the last step."""
+        return tuple(dict.fromkeys(r for t in self.terms for r in t.final_readings))
+
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
+        """The objective from the per-step series (``n_steps`` each); final readings
+        are the series' last values."""
+        return float(sum(t.value(series) for t in self.terms))
+
+    def __repr__(self) -> str:
+        return " + ".join(repr(t) for t in self.terms)
+
+
+class Term(Objective):
+    r"""Base of all terms: a one-term objective that knows its readings."""
+
+    readings: tuple[Reading, ...] = ()
+    final_readings: tuple[Reading, ...] = ()
+    #: Whether the reduction multiplies each routing step by its length.
+    time_weighted: bool = False
+
+    def __init__(self):
+        super().__init__((self,))
+
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        hidden = ("terms", "readings", "final_readings")
+        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if k not in hidden)
+        return f"{type(self).__name__}({args})"
+
+
+
+#: The simulation clock: seconds since the start after every routing step, as SWMM's
+#: current date-time gives it (whole seconds; pystorms' step lengths are made of it).
+CLOCK = Reading("system", "", "clock")
+TIMINGS = ("swmm", "pystorms")
+
+
+def step_lengths(clock: np.ndarray, timing: str = "swmm") -> np.ndarray:
+    r"""Routing-step lengths in seconds from the clock after every step, ``n_steps``.
+
+    ``"swmm"``: ``dt_t = clock_t - clock_{t-1}`` (``clock_0 = 0``, the start), so they sum
+    to the simulated duration. ``"pystorms"``: the same, except that the second step is
+    measured from the start (``dt_2 = clock_2``): pystorms' alpha, beta and zeta take the
+    previous time from their time log only once it holds two entries.
+    """
+    dt = np.diff(clock, prepend=0.0)
+    if timing == "pystorms" and dt.size > 1:
+        dt[1] = clock[1]
+    return dt
+
+
+class _Timed(Term):
+    """A term that may weight each step by its length (then it reads :data:`CLOCK`)."""
+
+    time_weighted = True
+
+    def _setup(self, reading: Reading, timing: str, *more: Reading):
+        if timing not in TIMINGS:
+            raise ValueError(f"timing must be one of {TIMINGS}, got {timing!r}")
+        self.timing = timing
+        self.readings = (reading, *more) + ((CLOCK,) if self.time_weighted else ())
+        Term.__init__(self)
+
+    def _weights(self, series) -> np.ndarray | float:
+        """``dt_t`` (seconds) when time-weighted, else 1."""
+        return step_lengths(series[CLOCK], self.timing) if self.time_weighted else 1.0
