@@ -9,6 +9,8 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
+	# the hebo peer: HEBO's metadata pins an old numpy; it runs on ours (see pyproject's peers extra)
+	$(PY) -m pip install -q --no-deps "hebo==0.3.6"
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -76,7 +76,8 @@ def main():
         f, low, high = PROBLEMS[name]
         objective = _scaled(f, low, high, d)
         for i, config in enumerate(configs):
-            best = [GeneticAlgorithm(objective, args.budget, seed, **config).run().best_y for seed in range(args.seeds)]
+            best = [GeneticAlgorithm(objective, args.budget, seed, progress=False, **config).run().best_y
+                    for seed in range(args.seeds)]
             medians[i, j] = np.median(best)
     ranks = medians.argsort(axis=0).argsort(axis=0) + 1
     score = ranks.mean(axis=1)

@@ -46,9 +46,11 @@ def timed(cls, X, Y, repeats):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads of the fits (default 1: a process per core; the models leave it to the caller)")
     args = parser.parse_args()
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads available "
-          "(fits run on one, see stormbo.models.homoscedastic.fitting_context)")
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, fits on {torch.get_num_threads()} thread(s)")
     header = (f"{'n':>4} {'d':>3} | {'GP median':>9} {'min':>6} | {'MLH-GP median':>13} "
               f"{'min':>6} {'passes':>6} | {'ratio':>5}")
     print(header)

@@ -37,6 +37,7 @@ def test_notebooks_exist():
 @pytest.mark.parametrize("path", _params())
 def test_notebook_runs(path: Path, tmp_path: Path, monkeypatch):
     monkeypatch.setenv("STORMBO_QUICK", "1")  # inherited by the kernel
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # one torch thread, as the rest of the suite
     # The one third-party warning pyproject's filterwarnings also ignores: torch >= 2.14
     # warns (FutureWarning, shown in a kernel) when gpytorch/linear_operator call
     # torch.jit.script at import. Every other warning still fails the notebook.

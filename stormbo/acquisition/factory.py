@@ -37,6 +37,7 @@ from botorch.acquisition import (
 from botorch.models.model import Model
 from botorch.optim import optimize_acqf
 from botorch.sampling import SobolQMCNormalSampler
+from botorch.utils.sampling import manual_seed
 from torch import Tensor
 
 logger = logging.getLogger(__name__)
@@ -128,9 +129,8 @@ def optimize_acquisition(
     (``logging.getLogger("stormbo.acquisition.factory")``); any other warning is
     re-emitted. They are frequent on the flat LogEI of a 1-D storm-ensemble problem.
     """
-    with torch.random.fork_rng(), warnings.catch_warnings(record=True) as caught:
+    with manual_seed(seed), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        torch.manual_seed(seed)
         candidates, value = optimize_acqf(
             acq_function, bounds=bounds, q=q, num_restarts=num_restarts, raw_samples=raw_samples,
             options={"seed": seed},

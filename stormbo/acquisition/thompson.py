@@ -21,6 +21,7 @@ import warnings
 import torch
 from botorch.generation.sampling import MaxPosteriorSampling
 from botorch.models.model import Model
+from botorch.utils.sampling import manual_seed
 from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 from torch.quasirandom import SobolEngine
@@ -64,10 +65,10 @@ def thompson_sampling(
     if not isinstance(q, int) or q < 1 or n_candidates < q:
         raise ValueError(f"need 1 <= q <= n_candidates, got q={q!r}, n_candidates={n_candidates!r}")
     unit = SobolEngine(d, scramble=True, seed=seed).draw(n_candidates, dtype=torch.double)
-    X_cand = bounds[0] + (bounds[1] - bounds[0]) * unit
-    with torch.no_grad(), torch.random.fork_rng(), warnings.catch_warnings(record=True) as caught:
+    # inside the bounds by construction (the affine map can only round past them by an ulp)
+    X_cand = torch.clamp(bounds[0] + (bounds[1] - bounds[0]) * unit, min=bounds[0], max=bounds[1])
+    with torch.no_grad(), manual_seed(seed), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        torch.manual_seed(seed)
         X = MaxPosteriorSampling(model, replacement=False)(X_cand, num_samples=q)
     for w in caught:
         if issubclass(w.category, NumericalWarning):

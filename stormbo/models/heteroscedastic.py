@@ -14,20 +14,16 @@ from typing import Any
 
 import torch
 from botorch.models import SingleTaskGP
-from botorch.models.transforms.outcome import Standardize
 from botorch.posteriors import Posterior
-from botorch.posteriors.transformed import TransformedPosterior
-from gpytorch.means import ConstantMean
+from botorch.sampling import MCSampler
+from botorch.utils.sampling import manual_seed
 from torch import Tensor
 
-from stormbo.models.homoscedastic import (
+from stormbo.models.homoscedastic import HomoscedasticGP
+from stormbo.models.utils import (
     MIN_NOISE,
-    HomoscedasticGP,
+    SquaredExponentialGP,
     fit_mll_with_jitter,
-    fitting_context,
-    jitter_context,
-    make_covar_module,
-    make_input_transform,
     validate_test_X,
     validate_train_data,
 )
@@ -73,7 +69,7 @@ def _copy_hyperparameters(source: torch.nn.Module, target: torch.nn.Module) -> N
                 param.copy_(src[name])
 
 
-class MostLikelyHeteroscedasticGP(SingleTaskGP):
+class MostLikelyHeteroscedasticGP(SquaredExponentialGP):
     r"""Most likely heteroscedastic GP: Algorithm 2 of the paper (Kersting et al. 2007).
 
     The model itself is GP3 of Eq. gp3-cov: an exact GP with the squared-exponential
@@ -152,8 +148,8 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
         max_iter: Cap on the passes of steps 2-4.
         tol: Convergence tolerance on the log noise variance at the training points.
         seed: Seed of the draws and of torch's RNG during ``fit`` (restored afterwards);
-            ``fit`` runs on one torch thread, so the same seed gives a bit-identical
-            model whatever the thread setting of the caller.
+            the same seed and the same torch thread count give a bit-identical model
+            (the thread count is the caller's: a process per core sets one).
 
     Attributes:
         noise_model: GP2, a fitted ``HomoscedasticGP`` of the log noise variance
@@ -169,6 +165,7 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
         self,
         train_X: Tensor,
         train_Y: Tensor,
+        *,
         bounds: Tensor | None = None,
         ard: bool = True,
         noise_ard: bool = False,
@@ -185,40 +182,35 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
             raise ValueError(f"max_iter must be at least 1, got {max_iter}.")
         if not tol > 0:
             raise ValueError(f"tol must be positive, got {tol}.")
-        d = train_X.shape[-1]
         # Placeholder noise (10% of Var(Y)) until ``fit`` replaces it by R.
         y_var = train_Y.var()
         if y_var < 1e-16:  # constant Y: Standardize leaves it unscaled
             y_var = torch.ones_like(y_var)
         super().__init__(
-            train_X=train_X,
-            train_Y=train_Y,
-            train_Yvar=torch.full_like(train_Y, 0.1) * y_var,
-            covar_module=make_covar_module(d, ard),
-            mean_module=ConstantMean(),
-            outcome_transform=Standardize(m=1),
-            input_transform=make_input_transform(d, bounds, input_warping),
+            train_X, train_Y, torch.full_like(train_Y, 0.1) * y_var, bounds=bounds, ard=ard,
+            input_warping=input_warping, seed=seed,
         )
-        self.bounds = bounds
-        self.ard = ard
         self.noise_ard = noise_ard
-        self.input_warping = bool(input_warping)
         self.n_samples = int(n_samples)
         self.max_iter = int(max_iter)
         self.tol = float(tol)
-        self.seed = int(seed)
-        self._train_X = train_X
-        self._train_Y = train_Y
+        self._train_Y = train_Y  # original units (``train_targets`` are standardized)
         self.noise_model: HomoscedasticGP | None = None
         self.n_iterations_: int = 0
         self.converged_: bool = False
         self.convergence_history_: list[float] = []
-        self.fit_jitter_: float | None = None
+
+    @property
+    def _train_X(self) -> Tensor:
+        """The training inputs in original units: BoTorch's own copy (one copy only)."""
+        if self._has_transformed_inputs:
+            return self._original_train_inputs
+        return self.train_inputs[0]
 
     # ----------------------------------------------------------------- fitting
     def _noise_floor(self) -> Tensor:
         """Smallest noise variance, in original units: 1e-6 Var(Y)."""
-        return MIN_NOISE * self.outcome_transform.stdvs.detach().reshape(()) ** 2
+        return MIN_NOISE * self._y_scale()
 
     def _empirical_log_variance(self, model: SingleTaskGP, eps: Tensor) -> Tensor:
         r"""Bias-corrected log variance targets ``t`` (``n x 1``) of Eq. hgp-var."""
@@ -247,7 +239,7 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
             ModelFitError: if GP1, GP2 or GP3 stays non positive definite with the
                 largest jitter.
         """
-        with fitting_context(self.seed):
+        with manual_seed(self.seed):
             self._run_algorithm_2()
         self.eval()
         return self
@@ -257,7 +249,7 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
         n = X.shape[0]
         gen = torch.Generator().manual_seed(self.seed)
         eps = torch.randn(n, self.n_samples, generator=gen, dtype=torch.double)
-        scale = self.outcome_transform.stdvs.detach().reshape(()) ** 2
+        scale = self._y_scale()
         floor = self._noise_floor()
 
         gp1 = HomoscedasticGP(
@@ -325,7 +317,7 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
         observation_noise: bool | Tensor = False,
         posterior_transform: Any = None,
         **kwargs: Any,
-    ) -> Posterior | TransformedPosterior:
+    ) -> Posterior:
         r"""Posterior of GP3 at ``X`` in the original units of Y.
 
         Args:
@@ -338,17 +330,79 @@ class MostLikelyHeteroscedasticGP(SingleTaskGP):
             posterior_transform: Optional BoTorch ``PosteriorTransform``.
 
         Returns:
-            A ``GPyTorchPosterior`` over ``batch_shape x q x 1``.
+            A ``JitteredPosterior`` (a ``GPyTorchPosterior``) over ``batch_shape x q x 1``.
+        """
+        if observation_noise is True:
+            observation_noise = self._standardized_noise(X)
+        return super().posterior(
+            X,
+            output_indices=output_indices,
+            observation_noise=observation_noise,
+            posterior_transform=posterior_transform,
+            **kwargs,
+        )
+
+    def _standardized_noise(self, X: Tensor) -> Tensor:
+        """``noise_variance(X)`` in the standardized units of ``train_targets``."""
+        return self.noise_variance(X) / self._y_scale()
+
+    # --------------------------------------------------------------- fantasies
+    def condition_on_observations(
+        self, X: Tensor, Y: Tensor, noise: Tensor | None = None, **kwargs: Any
+    ) -> MostLikelyHeteroscedasticGP:
+        r"""The model conditioned on observations ``Y`` at ``X``, with noise ``r(X)``.
+
+        As ``SingleTaskGP.condition_on_observations``, except that the default noise
+        at the new points is the model's own ``noise_variance(X)``, not the mean noise
+        of the training data. GP2 (``noise_model``) and the hyperparameters are kept;
+        the training data in original units (``_train_X``, ``_train_Y``) are extended
+        like ``train_inputs`` and ``train_targets``.
+
+        Args:
+            X: ``batch_shape x n' x d`` new inputs.
+            Y: ``batch_shape' x n' x 1`` observations in the original units of Y
+                (``batch_shape'`` broadcastable to ``batch_shape``, e.g. fantasies).
+            noise: Optional ``batch_shape x n' x 1`` noise variances in standardized
+                units (BoTorch's convention). Default: ``noise_variance(X)``,
+                standardized.
+
+        Returns:
+            A new ``MostLikelyHeteroscedasticGP`` with ``n + n'`` training points.
         """
         X = validate_test_X(X, self.bounds.shape[-1])
-        if observation_noise is True:
-            scale = self.outcome_transform.stdvs.detach().reshape(()) ** 2
-            observation_noise = self.noise_variance(X) / scale
-        with jitter_context(self.fit_jitter_):
-            return super().posterior(
-                X,
-                output_indices=output_indices,
-                observation_noise=observation_noise,
-                posterior_transform=posterior_transform,
-                **kwargs,
-            )
+        Y = torch.as_tensor(Y).to(X)
+        if noise is None:
+            noise = self._standardized_noise(X)
+        fantasy = super().condition_on_observations(X, Y, noise=noise, **kwargs)
+        batch = fantasy.train_targets.shape[:-1]
+        old = self._train_Y.expand(*batch, *self._train_Y.shape[-2:])
+        fantasy._train_Y = torch.cat([old, Y.expand(*batch, *Y.shape[-2:])], dim=-2).detach()
+        return fantasy
+
+    def fantasize(
+        self,
+        X: Tensor,
+        sampler: MCSampler,
+        observation_noise: Tensor | None = None,
+        **kwargs: Any,
+    ) -> MostLikelyHeteroscedasticGP:
+        r"""A fantasy model: draws of ``y`` at ``X``, conditioned on with noise ``r(X)``.
+
+        As ``Model.fantasize``, except that the default ``observation_noise`` is the
+        model's own ``noise_variance(X)`` (standardized), both for the draws and for
+        the conditioning, not the mean noise of the training data.
+
+        Args:
+            X: ``batch_shape x n' x d`` inputs.
+            sampler: The sampler of the fantasy observations.
+            observation_noise: Optional ``batch_shape x n' x 1`` noise variances in
+                standardized units; default ``noise_variance(X)``.
+            kwargs: Passed to ``condition_on_observations``.
+
+        Returns:
+            The fantasy model, of batch shape ``sampler.sample_shape x batch_shape``.
+        """
+        X = validate_test_X(X, self.bounds.shape[-1])
+        if observation_noise is None:
+            observation_noise = self._standardized_noise(X)
+        return super().fantasize(X, sampler, observation_noise=observation_noise, **kwargs)

@@ -1,42 +1,65 @@
 r"""One interface for all optimizers and one evaluation path for all evaluations.
 
 Every optimizer (:class:`~stormbo.optim.bo.BayesianOptimization`,
-:class:`~stormbo.optim.ga.GeneticAlgorithm`, :class:`~stormbo.optim.random_search.RandomSearch`)
-proposes decisions and hands them to :class:`Evaluations`, which
+:class:`~stormbo.optim.ga.GeneticAlgorithm`, :class:`~stormbo.optim.random_search.RandomSearch`,
+:class:`~stormbo.optim.optuna_samplers.TPE`) proposes decisions and hands them to :class:`Evaluations`, which
 
+- refuses a decision outside the bounds (an error naming the optimizer: decisions are never
+  clipped, since clipping would hide an optimizer's bug),
 - evaluates them through the objective's parallel path (a batch at a time),
 - persists every evaluation as soon as it completes (``DIR/evaluations.csv``, one line per
   evaluation, flushed and synced), and keeps exactly ``budget`` evaluations,
 - on ``resume``, replays the run: an optimizer is deterministic given its seed and what it
   has seen, so it proposes the same decisions again, and those already on disk are answered
   from disk instead of simulated. A run killed at any point and resumed ends with the same
-  history as an uninterrupted run of the same seed.
+  history as an uninterrupted run of the same seed; a finished run resumed with a larger
+  budget continues, its first evaluations unchanged.
 
-The objective is any callable taking an ``n x d`` double tensor and returning ``n x 1``,
-with a ``bounds`` attribute (``2 x d``): every :class:`~stormbo.envs.SWMMEnv` qualifies (its
-evaluations are then persisted one by one as workers finish them), and so does a plain
-function with ``f.bounds = ...``.
+The objective is anything that follows :class:`Objective`: a callable ``n x d -> n x 1``
+with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and so does a
+plain function with ``f.bounds = ...``. An objective that also has the method of
+:class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
+evaluations persisted one by one as they finish.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 
 from stormbo.envs.simulation import SimulationError
-from stormbo.envs.swmm import SWMMEnv
+from stormbo.optim.log import EvaluationLog, ResumeError
+from stormbo.progress import Progress
 
 
-class ResumeError(RuntimeError):
-    """The output directory holds a run that does not match the one asked for."""
+@runtime_checkable
+class Objective(Protocol):
+    r"""What an optimizer needs of the objective (lower is better).
+
+    Attributes:
+        bounds: ``2 x d`` tensor or array of lower and upper bounds.
+    """
+
+    bounds: Any
+
+    def __call__(self, X: Any) -> Any:
+        r"""``n x d`` double tensor in, ``n x 1`` performance out."""
+
+
+@runtime_checkable
+class BatchObjective(Objective, Protocol):
+    r"""An :class:`Objective` that reports each row as soon as it is evaluated."""
+
+    def values(self, X: np.ndarray, callback: Callable[[int, float, float], None] | None = None) -> np.ndarray:
+        r"""``n`` performances of ``X`` (``n x d``), calling ``callback(i, value, seconds)``
+        for each row ``i`` as it finishes (in completion order)."""
 
 
 @dataclass
@@ -46,14 +69,19 @@ class OptimizationResult:
     Attributes:
         best_x: ``d`` array, the best evaluated decision.
         best_y: Its performance (the lowest evaluated).
-        recommended_x: ``d`` array, the decision the optimizer recommends: for BO the
-            minimizer of the model's mean (the paper's ``argmin F_N(x)``), else ``best_x``.
+        recommended_x: ``d`` array, the decision the optimizer recommends: ``best_x``, but
+            for BO on a noisy objective (``deduplicate=False``) the evaluated decision of
+            lowest model mean (see ``info["recommendation"]``).
         history: One row per evaluation: ``evaluation`` (1..budget), ``y``,
             ``best_so_far``, ``x_0 .. x_{d-1}``, ``seconds`` (wall time of that
             evaluation; the only column that differs between runs of the same seed).
-        optimizer: The optimizer's name (``bo``, ``ga``, ``ga-paper``, ``random``).
+        optimizer: The optimizer's name (``bo``, ``ga``, ``ga-paper``, ``random``, ``tpe``).
         seed: The seed.
-        info: Optimizer-specific plain data (e.g. BO's model and acquisition).
+        info: Optimizer-specific plain data (e.g. BO's iterations). ``info["recommendation"]``
+            says how ``recommended_x`` was chosen: ``rule`` (``"best evaluated"`` or
+            ``"lowest model mean among evaluated"``), ``evaluation`` (its 1-based index in
+            the history: it was simulated within the budget, no further simulation is
+            needed) and ``y`` (its evaluated performance).
     """
 
     best_x: np.ndarray
@@ -81,17 +109,22 @@ class Optimizer:
     r"""Base of all optimizers: ``Optimizer(objective, budget, seed, ...).run()``.
 
     Args:
-        objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``); lower is better.
+        objective: An :class:`Objective`: callable ``n x d -> n x 1`` with ``bounds``
+            (``2 x d``); lower is better.
         budget: Number of evaluations, all counted (initial designs included).
         seed: Seed of everything random in the run.
         out: Directory where the run is persisted as it goes (None: in memory only).
-        resume: Continue the run found in ``out`` instead of refusing to overwrite it.
-        progress: Show a progress bar (default None: only on a terminal).
+        resume: Continue the run found in ``out`` (killed, or finished with a smaller
+            budget) instead of refusing to overwrite it.
+        progress: Report progress (a bar on a terminal, a plain line now and then in a
+            log; see :class:`stormbo.progress.Progress`). None (default): report;
+            False: silent.
     """
 
     name = "optimizer"
 
-    def __init__(self, objective, budget: int = 30, seed: int = 0, out=None, resume: bool = False, progress=None):
+    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, out: str | Path | None = None,
+                 resume: bool = False, progress: bool | None = None):
         if not callable(objective):
             raise TypeError(f"objective must be callable (n x d -> n x 1), got {type(objective).__name__}")
         if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
@@ -106,15 +139,18 @@ class Optimizer:
 
     @property
     def dim(self) -> int:
+        """Number of decision variables ``d``."""
         return self.bounds.shape[1]
 
     def config(self) -> dict:
-        """Plain data identifying the run; a resumed run must match it."""
+        """Plain data identifying the run; a resumed run must match it (but for a larger budget)."""
         return {"optimizer": self.name, "seed": self.seed, "budget": self.budget,
                 "dim": self.dim, "objective": getattr(self.objective, "name", repr(self.objective))}
 
     def run(self) -> OptimizationResult:
         """Run to exactly ``budget`` evaluations and return the result."""
+        if self.resume and self.out is not None and (self.out / "run.json").exists():
+            self._adopt(json.loads((self.out / "run.json").read_text()))
         evaluations = Evaluations(self.objective, self.bounds, self.budget, self.out, self.resume,
                                   self.config(), self.progress, self.name)
         self.last_evaluations = evaluations
@@ -128,45 +164,56 @@ class Optimizer:
             (self.out / "result.json").write_text(json.dumps(result.to_dict(), indent=2))
         return result
 
+    def _adopt(self, saved: dict) -> None:
+        """Take over from the run being resumed the defaults that depend on the budget
+        (e.g. BO's default ``n_init``), so that a run extended to a larger budget continues."""
+
     def _optimize(self, evaluations: Evaluations) -> dict | None:  # pragma: no cover
         raise NotImplementedError
 
 
 class Evaluations:
-    r"""The evaluation path: budget, persistence, replay on resume, progress.
+    r"""The evaluation path: bounds, budget, persistence, replay on resume, progress.
 
     Attributes:
         X: ``n x d`` array of the decisions evaluated so far (in evaluation order).
         y: ``n`` array of their performance.
         n_simulated: How many of them were computed by the objective in this process
             (the others were answered from disk by a resumed run).
+        earlier_budgets: Budgets of the earlier runs that this one extends (ascending).
     """
 
-    FILE = "evaluations.csv"
-
-    def __init__(self, objective, bounds, budget, out=None, resume=False, config=None, progress=None, name=""):
+    def __init__(self, objective: Objective, bounds: np.ndarray, budget: int, out: str | Path | None = None,
+                 resume: bool = False, config: dict | None = None, progress: bool | None = None, name: str = ""):
         self.objective, self.bounds, self.budget = objective, bounds, budget
         d = bounds.shape[1]
         self.X, self.y, self.seconds = np.empty((0, d)), np.empty(0), []
-        self.out, self.stored, self.name = out, {}, name
+        self.out, self.name = out, name
         self.n_simulated = 0
-        self._file = None
-        if out is not None:
-            self._open(Path(out), resume, config or {})
-        from tqdm import tqdm
-
-        self._bar = tqdm(total=budget, desc=name, unit="eval", disable=None if progress is None else not progress,
-                         leave=False, dynamic_ncols=True)
+        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume)
+        self.stored = {} if self.log is None else self.log.stored
+        self.earlier_budgets: list[int] = [] if self.log is None else self.log.earlier_budgets
+        self._best = math.inf
+        self._bar = Progress(total=budget, desc=name, enabled=progress)
 
     @property
     def n(self) -> int:
+        """Evaluations so far."""
         return len(self.y)
 
     @property
     def remaining(self) -> int:
+        """Evaluations left in the budget."""
         return self.budget - self.n
 
-    def evaluate(self, X) -> np.ndarray:
+    def batch(self, q: int) -> int:
+        r"""Size of the next batch of an optimizer that proposes ``q`` at a time:
+        ``min(q, remaining)``, and no batch crosses the budget of an earlier run that this
+        one extends, so an extended run replays the batches that run made."""
+        ends = [b for b in self.earlier_budgets if b > self.n] + [self.budget]
+        return max(0, min(q, ends[0] - self.n))
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
         r"""Evaluate a batch of decisions (answering from disk what a resumed run has).
 
         Args:
@@ -174,11 +221,17 @@ class Evaluations:
 
         Returns:
             ``q`` array of performance.
+
+        Raises:
+            ValueError: ``X`` has the wrong shape, more rows than remain, or a value outside
+                the bounds (or NaN): the optimizer is named, nothing is simulated.
         """
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if X.ndim != 2 or X.shape[1] != self.bounds.shape[1]:
+            raise ValueError(f"{self.name} proposed decisions of shape {X.shape}; expected q x {self.bounds.shape[1]}")
         if len(X) > self.remaining:
-            raise ValueError(f"{len(X)} decisions asked for but only {self.remaining} evaluations remain")
-        X = np.clip(X, self.bounds[0], self.bounds[1])  # optimizers may overshoot by rounding
+            raise ValueError(f"{self.name} proposed {len(X)} decisions but only {self.remaining} evaluations remain")
+        self._check_bounds(X)
         first = self.n
         y, seconds = np.full(len(X), np.nan), np.zeros(len(X))
         todo = []
@@ -193,13 +246,17 @@ class Evaluations:
                     f"proposes x={x.tolist()}: the run's settings or software changed"
                 )
             y[i], seconds[i] = stored[1], stored[2]
-            self._bar.update(1)
+            self._progress(y[i])
 
-        def done(j, value, secs):
+        def done(j: int, value: float, secs: float) -> None:
+            if not math.isfinite(value):
+                raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
             i = todo[j]
             y[i], seconds[i] = value, secs
-            self._persist(first + i, X[i], value, secs)
+            if self.log is not None:
+                self.log.append(first + i, X[i], value, secs)
+            self._progress(value)
 
         if todo:
             try:
@@ -215,12 +272,31 @@ class Evaluations:
         self.X = np.vstack([self.X, X])
         self.y = np.concatenate([self.y, y])
         self.seconds.extend(seconds.tolist())
-        self._bar.set_postfix(best=f"{self.y.min():.6g}")
         return y
 
-    def _call(self, X, done):
-        if isinstance(self.objective, SWMMEnv):
-            self.objective.values(X, callback=done)
+    def _check_bounds(self, X: np.ndarray) -> None:
+        lower, upper = self.bounds
+        outside = ~((X >= lower) & (X <= upper))  # NaN is outside too
+        if outside.any():
+            i, j = (int(v) for v in np.argwhere(outside)[0])
+            raise ValueError(
+                f"{self.name or 'the optimizer'} proposed x_{j} = {float(X[i, j])!r} for evaluation "
+                f"{self.n + i + 1}, outside the bounds [{float(lower[j])!r}, {float(upper[j])!r}] (decisions are never "
+                f"clipped: this is a bug of the optimizer)"
+            )
+
+    def _call(self, X: np.ndarray, done: Callable[[int, float, float], None]) -> None:
+        if callable(getattr(self.objective, "values", None)):  # a BatchObjective reports row by row
+            reported = set()
+
+            def report(j: int, value: float, secs: float) -> None:
+                reported.add(j)
+                done(j, float(value), float(secs))
+
+            values = np.asarray(self.objective.values(X, callback=report), dtype=np.float64).reshape(-1)
+            for j in range(len(X)):
+                if j not in reported:
+                    done(j, float(values[j]), 0.0)
             return
         import torch
 
@@ -229,12 +305,13 @@ class Evaluations:
         values = np.asarray(values.detach().cpu() if hasattr(values, "detach") else values, dtype=np.float64)
         if values.shape not in ((len(X), 1), (len(X),)):
             raise ValueError(f"the objective returned shape {values.shape} for {len(X)} decisions; expected n x 1")
-        values = values.reshape(-1)
         secs = (time.perf_counter() - t0) / len(X)
-        for j, value in enumerate(values):
-            if not math.isfinite(value):
-                raise ValueError(f"the objective returned {value} for x={X[j].tolist()}")
+        for j, value in enumerate(values.reshape(-1)):
             done(j, float(value), secs)
+
+    def _progress(self, value: float) -> None:
+        self._best = min(self._best, float(value))
+        self._bar.update(1, best=self._best)
 
     def history(self) -> pd.DataFrame:
         """The history DataFrame (see :class:`OptimizationResult`)."""
@@ -245,92 +322,48 @@ class Evaluations:
         frame["seconds"] = self.seconds
         return frame
 
-    def result(self, seed, recommended=None, info=None) -> OptimizationResult:
+    def result(self, seed: int, recommended: np.ndarray | None = None, info: dict | None = None) -> OptimizationResult:
         r"""The run's :class:`OptimizationResult`: the best evaluated decision (``d``), its
         performance, ``recommended`` (default: that best decision) and the history.
 
         Args:
             seed: The run's seed (recorded in the result).
-            recommended: The optimizer's recommendation (``d``), e.g. BO's argmin of the
-                model mean.
-            info: Extra facts of the run (``iterations``, timings...).
+            recommended: The optimizer's recommendation (``d``), e.g. BO's evaluated
+                decision of lowest model mean on a noisy objective.
+            info: Extra facts of the run (``iterations``, timings...). Without
+                ``recommended``, ``info["recommendation"]`` is set to the best evaluated.
         """
         best = int(np.argmin(self.y))
-        recommended = self.X[best].copy() if recommended is None else np.asarray(recommended, dtype=np.float64)
-        return OptimizationResult(self.X[best].copy(), float(self.y[best]), recommended, self.history(),
-                                  self.name, seed, info or {})
+        info = dict(info or {})
+        if recommended is None:
+            recommended = self.X[best].copy()
+            info.setdefault("recommendation", {"rule": "best evaluated", "evaluation": best + 1,
+                                               "y": float(self.y[best])})
+        return OptimizationResult(self.X[best].copy(), float(self.y[best]), np.asarray(recommended, dtype=np.float64),
+                                  self.history(), self.name, seed, info)
 
-    # --- persistence ------------------------------------------------------------------------
-
-    def _open(self, out: Path, resume: bool, config: dict):
-        out.mkdir(parents=True, exist_ok=True)
-        log, run = out / self.FILE, out / "run.json"
-        if log.exists() or run.exists():
-            if not resume:
-                raise ResumeError(f"{out} already holds a run: resume it, or choose another directory")
-            saved = json.loads(run.read_text()) if run.exists() else {}
-            if saved and saved != config:
-                diff = {k: (saved.get(k), config.get(k)) for k in set(saved) | set(config) if saved.get(k) != config.get(k)}
-                raise ResumeError(f"{out} holds a different run; differences (saved, asked): {diff}")
-            self.stored = _read_log(log, self.bounds.shape[1]) if log.exists() else {}
-        run.write_text(json.dumps(config, indent=2))
-        new = not log.exists() or log.stat().st_size == 0
-        if not new:
-            _truncate_partial_line(log)
-        self._file = open(log, "a", newline="")
-        self._writer = csv.writer(self._file)
-        if new:
-            self._writer.writerow(["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(self.bounds.shape[1])])
-            self._sync()
-
-    def _persist(self, index, x, value, seconds):
-        self._bar.update(1)
-        if self._file is None:
-            return
-        self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x])
-        self._sync()
-
-    def _sync(self):
-        self._file.flush()
-        os.fsync(self._file.fileno())
-
-    def __enter__(self):
+    def __enter__(self) -> Evaluations:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any) -> None:
         self._bar.close()
-        if self._file is not None:
-            self._file.close()
+        if self.log is not None:
+            self.log.close()
             if self.n:
                 self.history().to_csv(self.out / "history.csv", index=False)
 
 
-def _read_log(path: Path, d: int) -> dict:
-    """``{evaluation index (0-based): (x, y, seconds)}`` from an evaluations log."""
-    stored = {}
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        next(reader, None)
-        for row in reader:
-            if len(row) != 3 + d:
-                continue  # a line cut by a kill
-            try:
-                index, value, secs = int(row[0]) - 1, float(row[1]), float(row[2])
-                x = np.array([float(v) for v in row[3:]])
-            except ValueError:
-                continue
-            stored[index] = (x, value, secs)
-    return stored
+def from_unit(U: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    r"""Map points of the unit cube (``n x d`` in ``[0, 1]``) into ``bounds`` (``2 x d``).
+
+    ``lower + (upper - lower) * U``, which is ``U`` itself for unit bounds; for other bounds
+    the product can round past ``upper`` by an ulp, and only that rounding is held inside.
+    """
+    lower, upper = bounds
+    return np.minimum(np.maximum(lower + (upper - lower) * U, lower), upper)
 
 
-def _truncate_partial_line(path: Path):
-    """Drop a last line left unfinished by a kill, so appends start on a fresh line."""
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        path.write_bytes(data[: data.rfind(b"\n") + 1])
-
-
-def _bounds_of(objective) -> np.ndarray:
+def _bounds_of(objective: Any) -> np.ndarray:
     bounds = getattr(objective, "bounds", None)
     if bounds is None:
         raise ValueError("the objective needs a `bounds` attribute (2 x d: lower and upper bounds)")

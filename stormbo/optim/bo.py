@@ -8,8 +8,9 @@ r"""Bayesian optimization: Algorithm 1 of the paper, on BoTorch.
    A candidate that repeats an evaluated decision is replaced by a fresh Sobol point (the
    simulator is deterministic: a repeat would teach nothing; ``deduplicate=False`` for
    noisy objectives).
-4. Refit and repeat until ``budget`` evaluations; return ``argmin F_N(x)``, the evaluated
-   decision of lowest model mean, as the recommendation.
+4. Refit and repeat until ``budget`` evaluations. Recommend the best evaluated decision;
+   on a noisy objective (``deduplicate=False``) the evaluated decision of lowest model
+   mean, the paper's ``argmin F_N(x)``, which discounts a lucky draw.
 
 Outcome transform. The stormwater objectives mix a continuous exceedance (1e2 - 1e5) with
 penalties of 1e4 - 1e9 per step (flooding, water left in basins), so raw values span up to
@@ -35,29 +36,34 @@ epsilon    rank       -0.05     2.3
 
 On epsilon (d = 11) no transform lets 25 uniform decisions rank the rest; BoTorch's own
 default GP (with its dimension-scaled lengthscale prior) does no better there (0.08).
-``"log"`` (``sign(y) log1p(|y|)``) and ``"none"`` remain available, e.g. for smooth
+``"log"`` (BoTorch's ``Bilog``: ``sign(y) log(|y| + 1)``) and ``"none"`` remain available, e.g. for smooth
 objectives whose scale matters (the storm-ensemble experiment). Everything here maximizes
 ``-transform(y)``.
 
 Determinism: every random step (Sobol design, model fits, MC samplers, raw samples of
 ``optimize_acqf``) is seeded from ``seed`` and the iteration number, so the same seed gives
-the same history bit for bit on the same machine, and a resumed run replays itself.
+the same history bit for bit on the same machine, and a resumed run replays itself. A
+run extended to a larger budget replays its batches as they were (the last one cut to the
+old budget), so with ``q = 1`` it equals a run of the larger budget from the start; with
+``q > 1`` its first evaluations equal the shorter run's.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import torch
+from botorch.models.transforms.outcome import Bilog
 from torch.quasirandom import SobolEngine
 
 from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition,
                                  thompson_sampling)
-from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
-from stormbo.optim.base import Evaluations, Optimizer
+from stormbo.models import MODELS
+from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
 
-MODELS = {"gp": HomoscedasticGP, "mlhgp": MostLikelyHeteroscedasticGP}
+
 def _rank(y: np.ndarray) -> np.ndarray:
     """Normal scores of the ranks (a Gaussian copula): ties share their mean rank."""
     from scipy.stats import norm, rankdata
@@ -65,11 +71,25 @@ def _rank(y: np.ndarray) -> np.ndarray:
     return norm.ppf((rankdata(y) - 0.5) / len(y))
 
 
+def _bilog(y: np.ndarray) -> np.ndarray:
+    """BoTorch's ``Bilog`` outcome transform, ``sign(y) log(|y| + 1)``."""
+    Y = torch.as_tensor(np.asarray(y, dtype=np.float64)).reshape(-1, 1)
+    return Bilog()(Y)[0].reshape(-1).numpy()
+
+
+#: Outcome transforms by name: ``n`` array of performances -> ``n`` array the GP is fitted to
+#: (negated: the GP maximizes).
 TRANSFORMS = {
     "none": lambda y: y,
-    "log": lambda y: np.sign(y) * np.log1p(np.abs(y)),
+    "log": _bilog,
     "rank": _rank,
 }
+
+
+def default_n_init(budget: int) -> int:
+    """The initial design's default size: 5, or ``budget - 1`` for a budget under 6 (so at
+    least one decision is acquired), or the whole budget when it is 1 or 2."""
+    return min(5, budget - 1) if budget > 2 else budget
 
 
 class BayesianOptimization(Optimizer):
@@ -84,7 +104,8 @@ class BayesianOptimization(Optimizer):
         objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``); lower is better.
         budget: Number of evaluations, the initial design included.
         seed: Seed of the whole run.
-        n_init: Size of the initial Sobol design.
+        n_init: Size of the initial Sobol design, in ``[2, budget]`` (default None:
+            :func:`default_n_init`, 5 for any budget from 6 on).
         model: ``"gp"`` (homoscedastic) or ``"mlhgp"`` (most likely heteroscedastic).
         acquisition: A name from :data:`stormbo.acquisition.ACQUISITIONS` (default:
             ``logei`` for ``q = 1``, ``qlogei`` for batches), or ``"ts"``: Thompson
@@ -95,9 +116,11 @@ class BayesianOptimization(Optimizer):
         raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the MC acquisitions.
         model_options: Extra keyword arguments of the model (e.g. ``{"ard": False}``).
-        deduplicate: Replace a candidate that repeats an evaluated decision by a fresh Sobol
-            point (default: the simulator is deterministic). Turn it off for a noisy
-            objective (a storm ensemble), where a repeat is a new draw.
+        deduplicate: The objective is deterministic (default): replace a candidate that
+            repeats an evaluated decision by a fresh Sobol point, and recommend the best
+            evaluated decision. False for a noisy objective (a storm ensemble), where a
+            repeat is a new draw and the recommendation is the evaluated decision of lowest
+            model mean.
         **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
     """
 
@@ -105,10 +128,10 @@ class BayesianOptimization(Optimizer):
 
     def __init__(
         self,
-        objective,
+        objective: Objective,
         budget: int = 30,
         seed: int = 0,
-        n_init: int = 5,
+        n_init: int | None = None,
         model: str = "gp",
         acquisition: str | None = None,
         q: int = 1,
@@ -118,7 +141,7 @@ class BayesianOptimization(Optimizer):
         mc_samples: int = 256,
         model_options: dict | None = None,
         deduplicate: bool = True,
-        **kwargs,
+        **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, **kwargs)
         if model not in MODELS:
@@ -127,8 +150,13 @@ class BayesianOptimization(Optimizer):
             raise ValueError(f"transform must be one of {list(TRANSFORMS)}, got {transform!r}")
         if not isinstance(q, int) or q < 1:
             raise ValueError(f"q must be a positive integer, got {q!r}")
-        if not isinstance(n_init, int) or not 2 <= n_init <= self.budget:
-            raise ValueError(f"n_init must be an integer in [2, budget={self.budget}], got {n_init!r}")
+        self._n_init_default = n_init is None
+        if n_init is None:
+            n_init = default_n_init(self.budget)
+        elif isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or not 2 <= n_init <= self.budget:
+            raise ValueError(f"n_init (the initial Sobol design) must be an integer in [2, budget={self.budget}], "
+                             f"got {n_init!r}")
+        n_init = int(n_init)
         acquisition = (acquisition or default_acquisition(q)).lower()
         if acquisition not in ACQUISITIONS and acquisition != "ts":
             raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}, ts")
@@ -146,13 +174,18 @@ class BayesianOptimization(Optimizer):
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate}
 
+    def _adopt(self, saved: dict) -> None:
+        # a run extended to a larger budget keeps the initial design it started with
+        n_init = saved.get("n_init")
+        if self._n_init_default and isinstance(n_init, int) and 2 <= n_init <= self.budget:
+            self.n_init = n_init
+
     def initial_design(self) -> np.ndarray:
         """``n_init x d`` scrambled Sobol points inside the bounds."""
         unit = SobolEngine(self.dim, scramble=True, seed=self.seed).draw(self.n_init, dtype=torch.double).numpy()
-        lower, upper = self.bounds
-        return lower + (upper - lower) * unit
+        return from_unit(unit, self.bounds)
 
-    def fit(self, X: np.ndarray, y: np.ndarray, seed: int):
+    def fit(self, X: np.ndarray, y: np.ndarray, seed: int) -> tuple[Any, torch.Tensor, torch.Tensor]:
         r"""The surrogate of ``-transform(y)`` on ``X`` (``n x d``, ``n``), fitted."""
         train_X = torch.as_tensor(X, dtype=torch.double)
         train_Y = torch.as_tensor(-TRANSFORMS[self.transform](y), dtype=torch.double).unsqueeze(-1)
@@ -160,7 +193,7 @@ class BayesianOptimization(Optimizer):
         model = MODELS[self.model](train_X, train_Y, bounds=bounds, seed=seed, **self.model_options).fit()
         return model, train_X, train_Y
 
-    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int):
+    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int) -> np.ndarray:
         r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``)."""
         seed = self._seed(iteration)
         model, train_X, train_Y = self.fit(X, y, seed)
@@ -186,37 +219,45 @@ class BayesianOptimization(Optimizer):
         for i in range(len(out)):
             unit = (out[i] - lower) / scale
             if any(np.max(np.abs(unit - s)) < 1e-6 for s in seen):
-                out[i] = lower + scale * fresh[i]
+                out[i] = from_unit(fresh[i], self.bounds)
                 unit = fresh[i]
             seen.append(unit)
         return out
 
-    def recommend(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
-        r"""``argmin F_N(x)`` over the evaluated decisions: the one with the lowest model
-        mean (``d``).
+    def recommend(self, X: np.ndarray, y: np.ndarray) -> tuple[int, str]:
+        r"""The evaluation to recommend among ``X`` (``n x d``) and ``y`` (``n``).
 
-        The argmin is taken where the model has seen data. Over the whole domain the
-        mean extrapolates into unexplored corners: on gamma (seed 0, 30 evaluations) its
-        global minimizer simulated at 9460 against 2565 for the best evaluated decision.
-        For a noiseless objective this is (nearly) the best evaluated decision; for a
-        noisy one (storm ensembles) it discounts a lucky draw.
+        Deterministic objective (``deduplicate=True``): the best evaluated decision, never
+        worse than any other. Noisy objective: ``argmin F_N(x)`` over the evaluated
+        decisions, the one of lowest model mean, which discounts a lucky draw. The argmin
+        is taken where the model has seen data: over the whole domain the mean extrapolates
+        into unexplored corners (on gamma, seed 0, 30 evaluations, its global minimizer
+        simulated at 9460 against 2565 for the best evaluated decision).
+
+        Returns:
+            The 0-based index of the recommended evaluation and the rule that chose it
+            (``"best evaluated"`` or ``"lowest model mean among evaluated"``).
         """
+        if self.deduplicate:
+            return int(np.argmin(y)), "best evaluated"
         model, train_X, _ = self.fit(X, y, self._seed(10**6))
         with torch.no_grad():
             mean = model.posterior(train_X).mean.squeeze(-1)
-        return X[int(torch.argmax(mean))].copy()
+        return int(torch.argmax(mean)), "lowest model mean among evaluated"
 
     def _seed(self, iteration: int) -> int:
         return int(np.random.SeedSequence([self.seed, iteration]).generate_state(1)[0])
 
-    def _optimize(self, evaluations: Evaluations):
+    def _optimize(self, evaluations: Evaluations) -> dict:
         evaluations.evaluate(self.initial_design())
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            X_next = self.propose(evaluations.X, evaluations.y, min(self.q, evaluations.remaining), iteration)
+            X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration)
             seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1
-        return {"recommended_x": self.recommend(evaluations.X, evaluations.y), "iterations": iteration,
-                "seconds_per_iteration": float(np.mean(seconds)) if seconds else 0.0}
+        k, rule = self.recommend(evaluations.X, evaluations.y)
+        return {"recommended_x": evaluations.X[k].copy(), "iterations": iteration,
+                "seconds_per_iteration": float(np.mean(seconds)) if seconds else 0.0,
+                "recommendation": {"rule": rule, "evaluation": k + 1, "y": float(evaluations.y[k])}}

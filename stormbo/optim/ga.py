@@ -31,6 +31,11 @@ individuals are lists), and the original did not count the initial population in
 budget and seeded ``random`` from the clock in one variant (here every evaluation counts
 and the seed is honoured).
 
+Each generation is DEAP's own steps: ``selTournament`` for the parents, ``varAnd`` for
+crossover and mutation (and ``selBest`` for the survivors of the elitist form); every
+variation operator keeps the decisions inside the bounds (the bounded SBX and polynomial
+mutation by their definition; the paper's flip-bit sets 0 or 1, so it needs unit bounds).
+
 DEAP draws from Python's global ``random`` module; each GA keeps its own
 ``random.Random(seed)`` and swaps it in only around DEAP's calls, so runs are reproducible
 whatever else uses ``random``.
@@ -40,11 +45,12 @@ from __future__ import annotations
 
 import random
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
-from deap import base, tools
+from deap import algorithms, base, tools
 
-from stormbo.optim.base import Evaluations, Optimizer
+from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
 
 
 class _Fitness(base.Fitness):
@@ -99,7 +105,9 @@ class GeneticAlgorithm(Optimizer):
         **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
     """
 
-    def __init__(self, objective, budget: int = 30, seed: int = 0, preset: str = "real", **params):
+    name = "ga"
+
+    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", **params: Any):
         if preset not in PRESETS:
             raise ValueError(f"preset must be one of {list(PRESETS)}, got {preset!r}")
         run_kwargs = {k: params.pop(k) for k in ("out", "resume", "progress") if k in params}
@@ -109,6 +117,9 @@ class GeneticAlgorithm(Optimizer):
             raise ValueError(f"unknown parameters for preset {preset!r}: {sorted(unknown)}")
         self.preset = preset
         self.name = "ga" if preset == "real" else "ga-paper"
+        if preset == "paper" and not (np.all(self.bounds[0] == 0.0) and np.all(self.bounds[1] == 1.0)):
+            raise ValueError(f"the paper's GA needs bounds [0, 1] in every dimension (its mutFlipBit sets a "
+                             f"setting to 0 or 1), got {self.bounds.tolist()}")
         p = {**PRESETS[preset], **params}
         small = self.dim <= 4
         if p["population"] is None:
@@ -137,27 +148,19 @@ class GeneticAlgorithm(Optimizer):
         toolbox.register("select", tools.selTournament, tournsize=p["tournsize"])
         return toolbox
 
-    def _optimize(self, evaluations: Evaluations):
+    def _optimize(self, evaluations: Evaluations) -> dict:
         self._seen = {}  # decision -> performance: a repeated decision is never re-simulated
         p, toolbox, rng = self.params, self._toolbox(), random.Random(self.seed)
-        lower, upper = self.bounds
         size = min(p["population"], self.budget)
-        population = [_Individual((lower + (upper - lower) * np.array([rng.random() for _ in range(self.dim)])).tolist())
+        population = [_Individual(from_unit(np.array([rng.random() for _ in range(self.dim)]), self.bounds).tolist())
                       for _ in range(size)]
         self._evaluate(evaluations, population)
         generation = 0
         while evaluations.remaining > 0:
             generation += 1
             with _global_random(rng):
-                offspring = [toolbox.clone(ind) for ind in toolbox.select(population, p["population"])]
-                for a, b in zip(offspring[::2], offspring[1::2]):
-                    if random.random() < p["cxpb"]:
-                        toolbox.mate(a, b)
-                        del a.fitness.values, b.fitness.values
-                for ind in offspring:
-                    if random.random() < p["mutpb"]:
-                        toolbox.mutate(ind)
-                        del ind.fitness.values
+                offspring = algorithms.varAnd(toolbox.select(population, p["population"]), toolbox, p["cxpb"],
+                                              p["mutpb"])
             self._evaluate(evaluations, [ind for ind in offspring if not ind.fitness.valid])
             offspring = [ind for ind in offspring if ind.fitness.valid]
             if p["elitist"]:
@@ -168,7 +171,7 @@ class GeneticAlgorithm(Optimizer):
                 raise RuntimeError("the GA produced no new individual in many generations")
         return {"generations": generation}
 
-    def _evaluate(self, evaluations: Evaluations, individuals):
+    def _evaluate(self, evaluations: Evaluations, individuals: list) -> None:
         """Simulate the new decisions among ``individuals`` (up to the budget left)."""
         if not self.params["deduplicate"]:  # the paper's GA simulates whatever lost its fitness
             individuals = individuals[: evaluations.remaining]

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from stormbo.optim.base import Evaluations, Optimizer
+from typing import Any
+
+from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
 
 
 class RandomSearch(Optimizer):
@@ -21,13 +23,16 @@ class RandomSearch(Optimizer):
 
     name = "random"
 
-    def __init__(self, objective, budget: int = 30, seed: int = 0, batch_size: int | None = None, **kwargs):
+    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, batch_size: int | None = None,
+                 **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
-        self.batch_size = batch_size or self.budget
+        if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer))
+                                       or batch_size < 1):
+            raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
+        self.batch_size = int(batch_size or self.budget)
 
-    def _optimize(self, evaluations: Evaluations):
-        rng = np.random.default_rng(self.seed)
-        lower, upper = self.bounds
-        X = lower + (upper - lower) * rng.random((self.budget, self.dim))
+    def _optimize(self, evaluations: Evaluations) -> None:
+        # row after row from one stream: the first k rows are those of a run of budget k
+        X = from_unit(np.random.default_rng(self.seed).random((self.budget, self.dim)), self.bounds)
         for start in range(0, self.budget, self.batch_size):
             evaluations.evaluate(X[start : start + self.batch_size])

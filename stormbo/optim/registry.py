@@ -40,9 +40,39 @@ def _random(objective, budget: int, seed: int, **options) -> Optimizer:
 
 
 def _tpe(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.tpe import TPE
+    from stormbo.optim.optuna_samplers import TPE
 
     return TPE(objective, budget, seed, **options)
+
+
+def _optuna_gp(objective, budget: int, seed: int, **options) -> Optimizer:
+    from stormbo.optim.optuna_samplers import OptunaGP
+
+    return OptunaGP(objective, budget, seed, **options)
+
+
+def _cmaes(objective, budget: int, seed: int, **options) -> Optimizer:
+    from stormbo.optim.optuna_samplers import CMAES
+
+    return CMAES(objective, budget, seed, **options)
+
+
+def _ax(objective, budget: int, seed: int, **options) -> Optimizer:
+    from stormbo.optim.ax_peer import Ax
+
+    return Ax(objective, budget, seed, **options)
+
+
+def _hebo(objective, budget: int, seed: int, **options) -> Optimizer:
+    from stormbo.optim.hebo_peer import HEBO
+
+    return HEBO(objective, budget, seed, **options)
+
+
+def _smac(objective, budget: int, seed: int, **options) -> Optimizer:
+    from stormbo.optim.smac_peer import SMAC
+
+    return SMAC(objective, budget, seed, **options)
 
 
 Factory = Callable[..., Optimizer]
@@ -54,6 +84,12 @@ OPTIMIZERS: dict[str, Factory] = {
     "ga-paper": _ga_paper,
     "random": _random,
     "tpe": _tpe,
+    # the peers (the `peers` extra): Optuna's GP sampler and CMA-ES, Ax, HEBO, SMAC3
+    "optuna-gp": _optuna_gp,
+    "cmaes": _cmaes,
+    "ax": _ax,
+    "hebo": _hebo,
+    "smac": _smac,
 }
 
 

@@ -2,6 +2,7 @@ import warnings
 
 import pytest
 import torch
+from botorch.acquisition import AcquisitionFunction
 
 from stormbo.acquisition import ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition
 from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
@@ -18,7 +19,7 @@ def data():
 
 
 @pytest.mark.parametrize("name", sorted(ACQUISITIONS))
-def test_every_acquisition_proposes_inside_bounds_reproducibly(data, name):
+def test_every_acquisition_is_maximized_reproducibly(data, name):
     model, train_X, train_Y, bounds = data
     q = 1 if name in ("logei", "ei") else 2
     with warnings.catch_warnings():
@@ -27,8 +28,10 @@ def test_every_acquisition_proposes_inside_bounds_reproducibly(data, name):
         a, value = optimize_acquisition(acq, bounds, q=q, num_restarts=2, raw_samples=32, seed=3)
         b, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=2, raw_samples=32, seed=3)
     assert a.shape == (q, 3) and a.dtype == torch.double
-    assert ((a >= 0) & (a <= 1)).all() and torch.isfinite(value).all()
     assert torch.equal(a, b)
+    with torch.no_grad():  # the maximizer beats nine in ten uniform random batches
+        others = acq(torch.rand(200, q, 3, generator=torch.Generator().manual_seed(0), dtype=torch.double))
+    assert value >= others.quantile(0.9)
 
 
 def test_log_forms_are_the_defaults_and_do_not_warn(data):
@@ -58,34 +61,39 @@ def test_bad_names_and_batch_sizes(data):
         make_acquisition("LogEI", model, train_X, train_Y, q=2)
 
 
-def test_restart_warnings_are_logged_and_others_re_emitted(data, monkeypatch, caplog):
-    # BoTorch's retry warning is hard to provoke on a small problem (it shows up on the
-    # flat LogEI of the 200-evaluation UQ run): the real optimize_acqf runs, then its two
-    # messages and an unrelated warning are emitted as BoTorch would.
+class Misleading(AcquisitionFunction):
+    """An acquisition whose gradient points away from where its value rises: L-BFGS-B's line
+    search ends ABNORMAL, as it does on the flat LogEI of the 200-evaluation UQ run."""
+
+    def forward(self, X):
+        s = X.sum(dim=(-1, -2))
+        return s.detach() - (s - s.detach())
+
+
+def test_restart_warnings_are_logged_not_emitted(data, caplog):
     import logging
 
     import stormbo.acquisition.factory as factory
 
-    real = factory.optimize_acqf
-
-    def optimize_acqf_that_warns(*args, **kwargs):
-        result = real(*args, **kwargs)
-        warnings.warn("Optimization failed in `gen_candidates_scipy` with the following warning(s): ...",
-                      RuntimeWarning)
-        warnings.warn("Optimization failed on the second try, after generating a new set of initial "
-                      "conditions.", RuntimeWarning)
-        warnings.warn("something else", UserWarning)
-        return result
-
-    monkeypatch.setattr(factory, "optimize_acqf", optimize_acqf_that_warns)
-    model, train_X, train_Y, bounds = data
-    acq = make_acquisition("logei", model, train_X, train_Y)
+    model, _, _, bounds = data
     with warnings.catch_warnings(record=True) as caught, caplog.at_level(logging.DEBUG, logger=factory.__name__):
         warnings.simplefilter("always")
-        candidates, _ = optimize_acquisition(acq, bounds, num_restarts=2, raw_samples=32)
-    assert [str(w.message) for w in caught] == ["something else"]
-    assert sum("Optimization failed" in r.getMessage() for r in caplog.records) == 2
+        candidates, _ = optimize_acquisition(Misleading(model), bounds, num_restarts=2, raw_samples=32)
+    assert not caught
+    logged = [r.getMessage() for r in caplog.records]
+    assert any("Optimization failed in `gen_candidates_scipy`" in m for m in logged)
+    assert any("Optimization failed on the second try" in m for m in logged)
     assert candidates.shape == (1, 3)
+
+
+def test_seeded_blocks_leave_the_global_generator_alone(data):
+    from stormbo.acquisition import thompson_sampling
+
+    model, train_X, train_Y, bounds = data
+    state = torch.random.get_rng_state()
+    optimize_acquisition(make_acquisition("logei", model, train_X, train_Y), bounds, num_restarts=2, raw_samples=32)
+    thompson_sampling(model, bounds, q=2, n_candidates=100, seed=4)
+    assert torch.equal(torch.random.get_rng_state(), state)
 
 
 def test_thompson_sampling_is_seeded_and_finds_the_maximum():

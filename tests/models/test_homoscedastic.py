@@ -14,11 +14,13 @@ from botorch.acquisition import (
     qNoisyExpectedImprovement,
 )
 from botorch.exceptions.warnings import NumericsWarning
+from botorch.fit import fit_gpytorch_mll
 from botorch.optim import optimize_acqf
 from gpytorch.kernels import RBFKernel, ScaleKernel
+from gpytorch.mlls import ExactMarginalLogLikelihood
+from linear_operator.settings import cholesky_jitter
 
-from stormbo.models import HomoscedasticGP, ModelFitError
-from stormbo.models.homoscedastic import validate_train_data
+from stormbo.models import HomoscedasticGP
 
 
 def _data(n=60, d=2, noise_std=0.1, seed=0, scale=1.0, shift=0.0):
@@ -37,31 +39,13 @@ def fitted():
 
 
 # ----------------------------------------------------------------- bad input
-@pytest.mark.parametrize(
-    ("X", "Y", "match"),
-    [
-        (torch.rand(5, 2), torch.tensor([[0.0], [1.0], [float("nan")], [1.0], [2.0]]),
-         "train_Y contains NaN"),
-        (torch.tensor([[0.0], [float("inf")]]), torch.rand(2, 1), "train_X contains infinite"),
-        (torch.rand(5, 2), torch.rand(4, 1), "train_X has 5 rows but train_Y has 4"),
-        (torch.rand(5, 2), torch.rand(5), "train_Y must be a 2-D n x 1"),
-        (torch.rand(5), torch.rand(5, 1), "train_X must be a 2-D n x d"),
-        (torch.rand(3, 5, 2), torch.rand(3, 5, 1), "train_X must be a 2-D n x d"),
-        (torch.rand(5, 2), torch.rand(5, 2), "exactly one column"),
-        (torch.rand(1, 2), torch.rand(1, 1), "At least 2 training points"),
-    ],
-)
-def test_bad_input_raises_value_error(X, Y, match):
-    with pytest.raises(ValueError, match=match):
-        HomoscedasticGP(X, Y)
-
-
-def test_bad_bounds_raise_value_error():
+def test_bad_input_raises_value_error():
+    # The checks themselves are tested in test_utils; the model runs them.
+    with pytest.raises(ValueError, match="train_X has 5 rows but train_Y has 4"):
+        HomoscedasticGP(torch.rand(5, 2), torch.rand(4, 1))
     X, Y = _data(n=10)
     with pytest.raises(ValueError, match="bounds must be a 2 x d"):
         HomoscedasticGP(X, Y, bounds=torch.tensor([0.0, 1.0]))
-    with pytest.raises(ValueError, match="upper bound must exceed"):
-        HomoscedasticGP(X, Y, bounds=torch.tensor([[0.0, 1.0], [1.0, 1.0]]))
 
 
 def test_bad_test_inputs_raise_value_error(fitted):
@@ -72,11 +56,13 @@ def test_bad_test_inputs_raise_value_error(fitted):
         gp.noise_variance(torch.rand(4, dtype=torch.double))
 
 
-def test_default_bounds_are_data_range_and_double():
-    X = torch.tensor([[0.2, 5.0], [0.6, 5.0], [0.4, 5.0]], dtype=torch.float32)
-    Xd, Yd, B = validate_train_data(X, [[1.0], [2.0], [3.0]])
-    assert Xd.dtype == Yd.dtype == B.dtype == torch.double
-    assert torch.allclose(B, torch.tensor([[0.2, 4.5], [0.6, 5.5]], dtype=torch.double))
+def test_botorch_keyword_conventions():
+    # Data positional, everything else keyword-only: bounds cannot land in train_Yvar's place.
+    X, Y = _data(n=10)
+    with pytest.raises(TypeError):
+        HomoscedasticGP(X, Y, torch.tensor([[0.0, 0.0], [1.0, 1.0]]))
+    gp = HomoscedasticGP(train_X=X, train_Y=Y, bounds=torch.tensor([[0.0, 0.0], [1.0, 1.0]]), seed=3)
+    assert gp.seed == 3 and torch.equal(gp.bounds, torch.tensor([[0.0, 0.0], [1.0, 1.0]]).double())
 
 
 # ------------------------------------------------------------------ the model
@@ -93,28 +79,43 @@ def test_structure_and_precision(fitted):
     assert all(p.dtype == torch.double for p in gp.parameters())
 
 
+def _mll_value(model):
+    model.train()
+    mll = ExactMarginalLogLikelihood(model.likelihood, model)
+    with torch.no_grad():
+        value = mll(model(*model.train_inputs), model.train_targets).item()
+    model.eval()
+    return value
+
+
 def test_fit_returns_self_and_maximizes_mll(fitted):
     X, Y, _ = fitted
     gp = HomoscedasticGP(X, Y)
-    from gpytorch.mlls import ExactMarginalLogLikelihood
-
-    def mll_value(model):
-        model.train()
-        mll = ExactMarginalLogLikelihood(model.likelihood, model)
-        with torch.no_grad():
-            value = mll(model(*model.train_inputs), model.train_targets).item()
-        model.eval()
-        return value
-
-    before = mll_value(gp)
+    before = _mll_value(gp)
     assert gp.fit() is gp
     assert not gp.training
-    assert mll_value(gp) > before + 0.1
+    assert _mll_value(gp) > before + 0.1
 
 
-def test_recovers_known_noise_in_original_units():
+def test_fit_through_botorch_fit_gpytorch_mll(fitted):
+    # BoTorch's entry point fits the model as .fit() does (the custom_fit protocol).
+    X, Y, gp = fitted
+    other = HomoscedasticGP(X, Y)
+    mll = other.mll
+    assert isinstance(mll, ExactMarginalLogLikelihood) and mll.model is other
+    assert fit_gpytorch_mll(mll) is mll and not mll.training and not other.training
+    for (na, pa), (nb, pb) in zip(gp.named_parameters(), other.named_parameters()):
+        assert na == nb and torch.equal(pa, pb)
+    with pytest.raises(ValueError, match="takes no fitting options"):
+        fit_gpytorch_mll(other.mll, optimizer_kwargs={"options": {"maxiter": 1}})
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_recovers_known_noise_in_original_units(seed):
     # Y in large units with an offset: the noise variance must come out in those units.
-    X, Y = _data(n=200, d=1, noise_std=0.1, seed=1, scale=1000.0, shift=5e4)
+    # With n = 200 the maximum-likelihood noise std has a relative error of about
+    # 1 / sqrt(2 n) = 5%; 15% is three of them, on each of three data sets.
+    X, Y = _data(n=200, d=1, noise_std=0.1, seed=seed, scale=1000.0, shift=5e4)
     gp = HomoscedasticGP(X, Y).fit()
     nv = gp.noise_variance(torch.rand(7, 1, dtype=torch.double))
     assert nv.shape == (7, 1)
@@ -123,13 +124,21 @@ def test_recovers_known_noise_in_original_units():
     assert abs(std - 100.0) / 100.0 < 0.15, std
 
 
-def test_posterior_observation_noise_adds_noise_variance(fitted):
-    X, _, gp = fitted
-    Xt = torch.rand(4, 3, 2, dtype=torch.double, generator=torch.Generator().manual_seed(3))
+def test_posterior_equals_the_exact_gp_by_hand(fitted, by_hand):
+    # Oracle: the textbook GP formulas with the fitted hyperparameters (conftest).
+    X, Y, gp = fitted
+    Xt = torch.rand(6, 2, dtype=torch.double, generator=torch.Generator().manual_seed(3))
+    noise = gp.likelihood.noise.detach().reshape(()).expand(X.shape[0])
+    mean, cov = by_hand(gp, X, Y, noise, Xt)
     lat = gp.posterior(Xt)
     obs = gp.posterior(Xt, observation_noise=True)
-    assert obs.mean.shape == obs.variance.shape == (4, 3, 1)
-    assert torch.allclose(obs.variance, lat.variance + gp.noise_variance(Xt), rtol=1e-9)
+    scale = gp.outcome_transform.stdvs.reshape(()) ** 2
+    assert torch.allclose(lat.mean.reshape(-1), mean, rtol=1e-8)
+    assert torch.allclose(lat.distribution.covariance_matrix, cov, rtol=1e-6, atol=1e-12)
+    assert torch.allclose(obs.mean, lat.mean)
+    assert torch.allclose(obs.variance.reshape(-1), cov.diagonal() + noise[0] * scale, rtol=1e-6)
+    batched = gp.posterior(Xt.reshape(2, 3, 2), observation_noise=True)
+    assert torch.allclose(batched.variance.reshape(-1), obs.variance.reshape(-1), rtol=1e-9)
 
 
 def test_same_seed_same_model():
@@ -143,38 +152,18 @@ def test_same_seed_same_model():
     assert torch.equal(a.posterior(Xt).variance, b.posterior(Xt).variance)
 
 
-def test_fit_leaves_global_rng_and_threads_alone():
+def test_fit_and_posterior_leave_global_state_alone():
     X, Y = _data(n=20, seed=5)
-    threads = torch.get_num_threads()
+    threads, jitter = torch.get_num_threads(), cholesky_jitter.value(torch.double)
     torch.manual_seed(123)
     expected = torch.rand(3)
     torch.manual_seed(123)
-    HomoscedasticGP(X, Y).fit()
+    gp = HomoscedasticGP(X, Y, input_warping=True).fit()  # the warp has priors: a seeded fit
     assert torch.equal(torch.rand(3), expected)
+    gp.fit_jitter_ = 1e-4
+    gp.posterior(X[:4]).rsample(torch.Size([2]))
     assert torch.get_num_threads() == threads
-
-
-class _IndefiniteRBF(RBFKernel):
-    """RBF minus 10 on the diagonal: an indefinite covariance matrix."""
-
-    def forward(self, x1, x2, diag=False, **params):
-        k = super().forward(x1, x2, diag=diag, **params)
-        if x1.shape == x2.shape and torch.equal(x1, x2):
-            k = k - 10.0 * (torch.ones_like(k) if diag else torch.eye(k.shape[-1]).to(k))
-        return k
-
-
-def test_non_positive_definite_fit_fails_clearly():
-    X, Y = _data(n=20, seed=6)
-    gp = HomoscedasticGP(X, Y)
-    gp.covar_module = ScaleKernel(_IndefiniteRBF())
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        with pytest.raises(ModelFitError, match="not positive definite even with a Cholesky "
-                           "jitter of 0.0001.*Jitters tried: default.*1e-06.*0.0001"):
-            gp.fit()
-    # The failed attempts are summarized by the error, not spilled as warnings.
-    assert [str(w.message) for w in caught] == []
+    assert cholesky_jitter.value(torch.double) == jitter
 
 
 def test_noiseless_duplicated_data_fits():

@@ -8,21 +8,27 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from stormbo.envs import Theta
-from stormbo.optim import GeneticAlgorithm, RandomSearch, ResumeError
-from stormbo.optim.base import _read_log
-from tests.optim.conftest import same_history
+from stormbo.optim import GeneticAlgorithm, Optimizer, RandomSearch, ResumeError, make_optimizer
+from stormbo.optim.base import BatchObjective, Objective
+from stormbo.optim.log import read_log
+from tests.optim.conftest import Branin, same_history
 
 
 def test_history_has_every_evaluation(branin):
-    result = RandomSearch(branin, budget=17, seed=4, batch_size=5).run()
+    result = RandomSearch(branin, budget=17, seed=4, batch_size=5, progress=False).run()
     h = result.history
     assert list(h.columns) == ["evaluation", "y", "best_so_far", "x_0", "x_1", "seconds"]
     assert h["evaluation"].tolist() == list(range(1, 18)) and branin.calls == 17
-    assert (np.diff(h["best_so_far"]) <= 0).all()
-    assert result.best_y == h["y"].min() == h["best_so_far"].iloc[-1]
-    assert np.array_equal(result.best_x, h.loc[h["y"].idxmin(), ["x_0", "x_1"]].to_numpy(dtype=float))
+    X = h[["x_0", "x_1"]].to_numpy()
+    assert np.allclose(h["y"], Branin()(torch.as_tensor(X)).squeeze(-1).numpy(), rtol=1e-12)  # each row's own y
+    running = [min(h["y"].iloc[: k + 1]) for k in range(17)]
+    assert h["best_so_far"].tolist() == running
+    assert result.best_y == min(h["y"]) and np.array_equal(result.best_x, X[int(np.argmin(h["y"]))])
+    assert result.info["recommendation"] == {"rule": "best evaluated", "evaluation": int(np.argmin(h["y"])) + 1,
+                                             "y": result.best_y}
 
 
 def test_persisted_run_and_refusal_to_overwrite(branin, tmp_path):
@@ -90,7 +96,7 @@ def test_killed_run_resumes_to_the_uninterrupted_history(tmp_path):
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    on_disk = len(_read_log(log, 2))
+    on_disk = len(read_log(log, 2))
     assert 5 <= on_disk < 14
     with Theta() as env:
         resumed_opt = GeneticAlgorithm(env, budget=14, seed=3, out=out, resume=True)
@@ -99,3 +105,88 @@ def test_killed_run_resumes_to_the_uninterrupted_history(tmp_path):
         fresh = GeneticAlgorithm(env, budget=14, seed=3).run()
     assert simulated == 14 - on_disk  # nothing on disk was simulated again
     assert same_history(resumed.history, fresh.history)
+
+
+@pytest.mark.parametrize("bad, shown", [(1.0 + 2**-52, "1.0000000000000002"), (float("nan"), "nan")])
+def test_a_proposal_outside_the_bounds_is_an_error_naming_the_optimizer(branin, tmp_path, bad, shown):
+    class Overshoot(Optimizer):  # an optimizer with a bug in its second decision
+        name = "overshoot"
+
+        def _optimize(self, evaluations):
+            evaluations.evaluate([[0.5, 0.5]])
+            evaluations.evaluate([[0.25, bad]])
+
+    with pytest.raises(ValueError, match=rf"overshoot proposed x_1 = {shown} for evaluation 2, outside the bounds "
+                                         r"\[0.0, 1.0\] \(decisions are never clipped"):
+        Overshoot(branin, budget=3, out=tmp_path, progress=False).run()
+    assert branin.calls == 1 and len(read_log(tmp_path / "evaluations.csv", 2)) == 1  # nothing else simulated
+
+
+class Reversed:
+    """A batch objective (``values(X, callback=...)``, as SWMMEnv has) that finishes its rows
+    in reverse order and is no SWMMEnv."""
+
+    name = "reversed"
+    bounds = np.array([[0.0, 0.0], [1.0, 1.0]])
+
+    def __init__(self):
+        self.reported = []
+
+    def __call__(self, X):  # pragma: no cover - the batch path is used
+        raise AssertionError("values() should be used")
+
+    def values(self, X, callback=None):
+        y = np.asarray(X).sum(-1) ** 2
+        for i in reversed(range(len(X))):
+            self.reported.append(i)
+            callback(i, float(y[i]), 0.0)
+        return y
+
+
+def test_a_batch_objective_is_persisted_row_by_row_in_completion_order(tmp_path):
+    objective = Reversed()
+    assert isinstance(objective, BatchObjective) and isinstance(Branin(), Objective)
+    assert not isinstance(Branin(), BatchObjective) and isinstance(Theta(), BatchObjective)
+    result = RandomSearch(objective, budget=6, seed=0, out=tmp_path, progress=False).run()
+    assert objective.reported == [5, 4, 3, 2, 1, 0]
+    log = pd.read_csv(tmp_path / "evaluations.csv")
+    assert log["evaluation"].tolist() == [6, 5, 4, 3, 2, 1]  # as the rows finished
+    X = result.history[["x_0", "x_1"]].to_numpy()
+    assert np.array_equal(result.history["y"].to_numpy(), X.sum(-1) ** 2)  # in evaluation order
+
+
+BO_FAST = {"num_restarts": 2, "raw_samples": 32}
+
+# (name, options, k, k + m, does the extended run equal a straight run of k + m?)
+EXTENSIONS = [
+    ("random", {"batch_size": 4}, 7, 13, True),  # one stream of draws, row after row
+    ("ga", {}, 8, 16, True),  # a generation cut by the budget is a prefix of the uncut one
+    ("ga-paper", {}, 12, 20, True),
+    ("tpe", {}, 6, 12, True),  # one decision at a time, from what it has seen
+    ("bo", BO_FAST, 6, 8, True),  # q = 1: one decision at a time
+    ("bo", {**BO_FAST, "q": 2}, 6, 9, False),  # the k-run's last batch (1 of q = 2) is replayed as it was
+]
+
+
+@pytest.mark.parametrize("name, options, k, total, straight", EXTENSIONS, ids=[f"{e[0]}-{e[2]}-{e[3]}" for e in EXTENSIONS])
+def test_a_finished_run_extends_to_a_larger_budget(branin, tmp_path, name, options, k, total, straight):
+    short = make_optimizer(name, branin, k, 1, out=tmp_path, progress=False, **options).run()
+    extended_opt = make_optimizer(name, branin, total, 1, out=tmp_path, resume=True, progress=False, **options)
+    extended = extended_opt.run()
+    assert extended_opt.last_evaluations.n_simulated == total - k  # the first k answered from disk
+    assert same_history(extended.history.iloc[:k], short.history)
+    assert len(pd.read_csv(tmp_path / "history.csv")) == total
+    assert json.loads((tmp_path / "run.json").read_text())["earlier_budgets"] == [k]
+    uninterrupted = make_optimizer(name, branin, total, 1, progress=False, **options).run()
+    assert same_history(extended.history, uninterrupted.history) == straight
+    with pytest.raises(ResumeError, match=f"holds a run of budget {total}.*not cut to {k}"):
+        make_optimizer(name, branin, k, 1, out=tmp_path, resume=True, progress=False, **options).run()
+
+
+def test_an_extension_keeps_the_initial_design_the_run_started_with(branin, tmp_path):
+    short = make_optimizer("bo", branin, 3, 0, out=tmp_path, progress=False, **BO_FAST).run()  # n_init 2
+    extended = make_optimizer("bo", branin, 8, 0, out=tmp_path, resume=True, progress=False, **BO_FAST).run()
+    assert json.loads((tmp_path / "run.json").read_text())["n_init"] == 2
+    assert same_history(extended.history.iloc[:3], short.history)
+    with pytest.raises(ResumeError, match="n_init"):  # set by the user, it must match
+        make_optimizer("bo", branin, 9, 0, out=tmp_path, resume=True, n_init=4, progress=False, **BO_FAST).run()

@@ -1,0 +1,391 @@
+r"""What the GPs of stormbo share: data checks, kernel, input transform, the jitter-retrying
+fit, a posterior that samples with the fit's jitter, and the base class of both models.
+
+``SquaredExponentialGP`` holds the one constructor of :class:`~stormbo.models.HomoscedasticGP`
+and :class:`~stormbo.models.MostLikelyHeteroscedasticGP`: the paper's squared-exponential
+kernel, a constant mean, ``Normalize`` (or a learned ``Warp``) inputs and ``Standardize``
+outcomes, with BoTorch's keyword conventions (data positional, the rest keyword-only).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import logging
+import math
+import warnings
+from collections.abc import Iterator
+from typing import Any
+
+import torch
+from botorch.exceptions.errors import ModelFittingError
+from botorch.exceptions.warnings import OptimizationWarning
+from botorch.models import SingleTaskGP
+from botorch.models.transforms.input import InputTransform, Normalize, Warp
+from botorch.models.transforms.outcome import Standardize
+from botorch.optim.fit import fit_gpytorch_mll_scipy
+from botorch.posteriors import GPyTorchPosterior, Posterior
+from gpytorch.constraints import GreaterThan
+from gpytorch.kernels import RBFKernel, ScaleKernel
+from gpytorch.likelihoods import Likelihood
+from gpytorch.means import ConstantMean
+from gpytorch.mlls import ExactMarginalLogLikelihood, MarginalLogLikelihood
+from gpytorch.priors import LogNormalPrior
+from linear_operator.settings import cholesky_jitter
+from linear_operator.utils.errors import NotPSDError
+from linear_operator.utils.warnings import NumericalWarning
+from torch import Tensor
+
+__all__ = [
+    "JITTER_SCHEDULE",
+    "MIN_LENGTHSCALE",
+    "MIN_NOISE",
+    "JitteredPosterior",
+    "ModelFitError",
+    "SquaredExponentialGP",
+    "fit_mll_with_jitter",
+    "jitter_context",
+    "make_covar_module",
+    "make_input_transform",
+    "validate_test_X",
+    "validate_train_data",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Smallest noise variance a homoscedastic fit may reach, in standardized units of Y.
+MIN_NOISE = 1e-6
+
+#: Smallest lengthscale, in the unit cube (see ``make_covar_module``).
+MIN_LENGTHSCALE = 1e-2
+
+#: Cholesky jitter (double precision) of the successive fit attempts. ``None`` is
+#: GPyTorch's default (1e-8, raised by itself up to 1e-6 before giving up).
+JITTER_SCHEDULE: tuple[float | None, ...] = (None, 1e-6, 1e-4)
+
+
+class ModelFitError(RuntimeError):
+    """A GP could not be fitted, even with the largest Cholesky jitter."""
+
+
+def validate_train_data(
+    train_X: Any, train_Y: Any, bounds: Any = None
+) -> tuple[Tensor, Tensor, Tensor]:
+    r"""Check and convert training data to double precision.
+
+    Args:
+        train_X: ``n x d`` inputs (tensor or array-like).
+        train_Y: ``n x 1`` observations.
+        bounds: Optional ``2 x d`` lower and upper bounds of the inputs. Default: the
+            range of ``train_X`` per dimension (a unit-wide range around a constant
+            column).
+
+    Returns:
+        ``train_X`` (``n x d``), ``train_Y`` (``n x 1``) and ``bounds`` (``2 x d``),
+        all ``torch.double``.
+
+    Raises:
+        ValueError: on a shape that is not 2-D, row counts that disagree, more than one
+            output, fewer than 2 points, NaN or infinite values, or bad bounds.
+    """
+    X = torch.as_tensor(train_X).to(torch.double)
+    Y = torch.as_tensor(train_Y).to(torch.double)
+    if X.dim() != 2:
+        raise ValueError(f"train_X must be a 2-D n x d tensor, got shape {tuple(X.shape)}.")
+    if Y.dim() != 2:
+        raise ValueError(f"train_Y must be a 2-D n x 1 tensor, got shape {tuple(Y.shape)}.")
+    if Y.shape[-1] != 1:
+        raise ValueError(
+            f"train_Y must have exactly one column (n x 1), got shape {tuple(Y.shape)}."
+        )
+    if X.shape[0] != Y.shape[0]:
+        raise ValueError(
+            f"train_X has {X.shape[0]} rows but train_Y has {Y.shape[0]}; they must agree."
+        )
+    if X.shape[0] < 2:
+        raise ValueError(f"At least 2 training points are needed, got {X.shape[0]}.")
+    if X.shape[-1] < 1:
+        raise ValueError("train_X must have at least one column.")
+    for name, t in (("train_X", X), ("train_Y", Y)):
+        if torch.isnan(t).any():
+            raise ValueError(f"{name} contains NaN.")
+        if not torch.isfinite(t).all():
+            raise ValueError(f"{name} contains infinite values.")
+    d = X.shape[-1]
+    if bounds is None:
+        lower, upper = X.min(dim=0).values, X.max(dim=0).values
+        flat = (upper - lower) <= 1e-12 * (1.0 + upper.abs())
+        lower = torch.where(flat, lower - 0.5, lower)
+        upper = torch.where(flat, upper + 0.5, upper)
+        B = torch.stack([lower, upper])
+    else:
+        B = torch.as_tensor(bounds).to(torch.double)
+        if B.shape != (2, d):
+            raise ValueError(
+                f"bounds must be a 2 x d = 2 x {d} tensor, got shape {tuple(B.shape)}."
+            )
+        if not torch.isfinite(B).all():
+            raise ValueError("bounds contains NaN or infinite values.")
+        if not (B[1] > B[0]).all():
+            raise ValueError("bounds: every upper bound must exceed its lower bound.")
+    return X, Y, B
+
+
+def validate_test_X(X: Any, d: int) -> Tensor:
+    r"""Convert test inputs of shape ``batch_shape x q x d`` to double and check ``d``."""
+    X = torch.as_tensor(X).to(torch.double)
+    if X.dim() < 2 or X.shape[-1] != d:
+        raise ValueError(f"X must have shape batch_shape x q x {d}, got {tuple(X.shape)}.")
+    return X
+
+
+def make_covar_module(d: int, ard: bool) -> ScaleKernel:
+    r"""Squared-exponential kernel of Eq. kenel-sqexp: ``ScaleKernel(RBFKernel)``.
+
+    The lengthscales start at ``0.5 * sqrt(d)`` in the unit cube (the typical distance
+    between random points grows like ``sqrt(d)``) and the outputscale at 1 (Y is
+    standardized). They are kept above ``MIN_LENGTHSCALE`` (0.01 of the unit cube): on a
+    plateau with a narrow valley and repeated decisions, pure maximum likelihood otherwise
+    drives a lengthscale to ~1e-28 and the model to a constant.
+    """
+    base = RBFKernel(
+        ard_num_dims=d if ard else None, lengthscale_constraint=GreaterThan(MIN_LENGTHSCALE)
+    )
+    base.lengthscale = 0.5 * math.sqrt(d)
+    covar = ScaleKernel(base)
+    covar.outputscale = 1.0
+    return covar
+
+
+def make_input_transform(d: int, bounds: Tensor, warping: bool) -> InputTransform:
+    r"""``Normalize`` to the unit cube with ``bounds``; with ``warping``, BoTorch's learned
+    Kumaraswamy-CDF ``Warp`` of every input instead (it normalizes with ``bounds`` first).
+
+    The warp makes a stationary kernel non-stationary: ``x -> 1 - (1 - x^a)^b`` stretches
+    the part of the range where the function changes fast. Its concentrations ``a, b``
+    have BoTorch's ``LogNormal(0, 0.75^0.5)`` priors (median 1: no warp), and are fitted
+    with the other hyperparameters. Used by the UQ experiment, where the performance
+    falls from 2.4 to 1.0 over the first 16% of the valve range and is flat after it.
+    """
+    if not warping:
+        return Normalize(d=d, bounds=bounds)
+    return Warp(
+        d=d,
+        indices=list(range(d)),
+        bounds=bounds,
+        concentration1_prior=LogNormalPrior(0.0, 0.75**0.5),
+        concentration0_prior=LogNormalPrior(0.0, 0.75**0.5),
+    )
+
+
+@contextlib.contextmanager
+def jitter_context(value: float | None) -> Iterator[None]:
+    """Cholesky jitter ``value`` for double precision in a block (``None``: unchanged)."""
+    if value is None:
+        yield
+    else:
+        with cholesky_jitter(double_value=value):
+            yield
+
+
+def fit_mll_with_jitter(model: SingleTaskGP, name: str) -> float | None:
+    r"""Maximize the exact marginal log likelihood of ``model``, retrying with jitter.
+
+    Each attempt is one L-BFGS-B run of BoTorch's ``fit_gpytorch_mll_scipy`` (the
+    optimizer of ``fit_gpytorch_mll``) from the model's current hyperparameters,
+    followed by a factorization of the fitted training covariance for prediction. If
+    either meets a matrix that is not positive definite (``NotPSDError``; GPyTorch has
+    by then already raised its jitter 100-fold), the hyperparameters are rolled back and
+    the attempt is repeated with the next, larger, Cholesky jitter of
+    ``JITTER_SCHEDULE``. An L-BFGS-B run that stops on ``ABNORMAL`` line search or at
+    its iteration cap keeps the best hyperparameters found (with no priors a retry
+    would restart from the same point). Warnings of failed attempts are discarded (the
+    error or the retry supersedes them); optimizer and jitter warnings of the
+    successful attempt are logged at DEBUG level, any other warning is re-emitted.
+
+    Args:
+        model: The model to fit in place; it needs a ``bounds`` attribute (``2 x d``).
+        name: Name of the model for the error message.
+
+    Returns:
+        The jitter used by the successful attempt (``None``: GPyTorch's default).
+
+    Raises:
+        ModelFitError: if every jitter of ``JITTER_SCHEDULE`` failed.
+    """
+    mll = ExactMarginalLogLikelihood(model.likelihood, model)
+    initial_state = copy.deepcopy(model.state_dict())
+    failures = []
+    for jitter in JITTER_SCHEDULE:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                with jitter_context(jitter):
+                    mll.train()
+                    fit_gpytorch_mll_scipy(mll)
+                    # The fitted model must also factorize for prediction.
+                    mll.eval()
+                    with torch.no_grad():
+                        mean = SingleTaskGP.posterior(model, model.bounds[:1]).mean
+                    if not torch.isfinite(mean).all():
+                        raise ModelFittingError("non-finite posterior mean")
+            except (NotPSDError, ModelFittingError) as err:
+                failures.append(f"{jitter or 'default'} ({err})")
+                model.train()
+                model.load_state_dict(initial_state)
+                continue
+        for w in caught:
+            if issubclass(w.category, (OptimizationWarning, NumericalWarning)):
+                logger.debug("%s fit (jitter %s): %s", name, jitter, w.message)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return jitter
+    raise ModelFitError(
+        f"{name}: the covariance matrix is not positive definite even with a Cholesky "
+        f"jitter of {JITTER_SCHEDULE[-1]:g}; check for duplicated inputs with "
+        "conflicting outputs or degenerate data. Jitters tried: " + ", ".join(failures)
+    )
+
+
+class JitteredPosterior(GPyTorchPosterior):
+    r"""``GPyTorchPosterior`` whose draws factorize the covariance with a given jitter.
+
+    The Cholesky factor of a posterior covariance is computed lazily, when the posterior
+    is sampled (by an MC acquisition's sampler, ``fantasize`` or Thompson sampling), i.e.
+    after ``model.posterior`` has returned. ``rsample`` and ``rsample_from_base_samples``
+    therefore run under ``linear_operator.settings.cholesky_jitter(jitter)`` themselves.
+    (A root that an acquisition computes from ``.distribution`` directly, such as the
+    cached baseline root of qNEI, uses GPyTorch's default jitter.)
+
+    Args:
+        distribution: The multivariate normal of the posterior.
+        jitter: Double-precision Cholesky jitter; ``None``: GPyTorch's default.
+    """
+
+    def __init__(self, distribution: Any, jitter: float | None) -> None:
+        super().__init__(distribution=distribution)
+        self.jitter = jitter
+
+    def rsample(self, sample_shape: torch.Size | None = None) -> Tensor:
+        with jitter_context(self.jitter):
+            return super().rsample(sample_shape=sample_shape)
+
+    def rsample_from_base_samples(self, sample_shape: torch.Size, base_samples: Tensor) -> Tensor:
+        with jitter_context(self.jitter):
+            return super().rsample_from_base_samples(sample_shape, base_samples)
+
+
+class SquaredExponentialGP(SingleTaskGP):
+    r"""The exact GP both models of stormbo are: squared-exponential kernel (Eq.
+    kenel-sqexp, ``make_covar_module``), constant mean, ``Normalize`` (or a learned
+    ``Warp``) inputs with ``bounds``, ``Standardize(m=1)`` outcomes, double precision.
+
+    Subclasses set the likelihood (through ``train_Yvar`` or ``likelihood``) and
+    implement ``fit``. ``posterior`` checks its inputs and runs under the Cholesky
+    jitter the fit needed (``fit_jitter_``), sampling included (``JitteredPosterior``).
+    ``fit_gpytorch_mll(model.mll)`` runs ``model.fit()`` (BoTorch's ``custom_fit``).
+
+    Args:
+        train_X: ``n x d`` training inputs (converted to ``torch.double``).
+        train_Y: ``n x 1`` training observations.
+        train_Yvar: Optional ``n x 1`` fixed noise variances (as in ``SingleTaskGP``).
+        likelihood: Optional GPyTorch likelihood (as in ``SingleTaskGP``).
+        bounds: Optional ``2 x d`` bounds of the design space used by the input
+            transform. Default: the range of ``train_X``.
+        ard: One lengthscale per input dimension (default) or a single shared one.
+        input_warping: Learn a Kumaraswamy warp of each input (``make_input_transform``).
+        seed: Seed of torch's RNG during ``fit`` (``botorch.utils.sampling.manual_seed``,
+            restored afterwards), so that the same seed gives the same model.
+
+    Attributes:
+        bounds: ``2 x d`` input bounds.
+        fit_jitter_: Cholesky jitter that the fit needed (``None``: GPyTorch's default).
+    """
+
+    def __init__(
+        self,
+        train_X: Tensor,
+        train_Y: Tensor,
+        train_Yvar: Tensor | None = None,
+        *,
+        likelihood: Likelihood | None = None,
+        bounds: Tensor | None = None,
+        ard: bool = True,
+        input_warping: bool = False,
+        seed: int = 0,
+    ) -> None:
+        train_X, train_Y, bounds = validate_train_data(train_X, train_Y, bounds)
+        d = train_X.shape[-1]
+        super().__init__(
+            train_X=train_X,
+            train_Y=train_Y,
+            train_Yvar=train_Yvar,
+            likelihood=likelihood,
+            covar_module=make_covar_module(d, ard),
+            mean_module=ConstantMean(),
+            outcome_transform=Standardize(m=1),
+            input_transform=make_input_transform(d, bounds, input_warping),
+        )
+        self.bounds = bounds
+        self.ard = bool(ard)
+        self.input_warping = bool(input_warping)
+        self.seed = int(seed)
+        self.fit_jitter_: float | None = None
+
+    def fit(self) -> SquaredExponentialGP:
+        r"""Fit the model in place and return it in eval mode (implemented by subclasses)."""
+        raise NotImplementedError
+
+    @property
+    def mll(self) -> ExactMarginalLogLikelihood:
+        r"""The exact marginal log likelihood of the model (a new object at each access).
+
+        ``botorch.fit.fit_gpytorch_mll(model.mll)`` fits the model as ``model.fit()``
+        does, through BoTorch's ``custom_fit`` protocol.
+        """
+        return ExactMarginalLogLikelihood(self.likelihood, self)
+
+    def custom_fit(self, mll: MarginalLogLikelihood, **kwargs: Any) -> MarginalLogLikelihood:
+        r"""``fit_gpytorch_mll(model.mll)``: run ``self.fit()`` and return ``mll``.
+
+        Raises:
+            ValueError: for the ``mll`` of another model, or fitting options (a closure,
+                optimizer settings): ``fit`` takes none.
+        """
+        if mll.model is not self:
+            raise ValueError(f"custom_fit: mll is not the marginal likelihood of this {type(self).__name__}.")
+        given = sorted(k for k, v in kwargs.items() if v is not None)
+        if given:
+            raise ValueError(f"{type(self).__name__}.fit takes no fitting options, got {given}.")
+        self.fit()
+        return mll.eval()
+
+    def _y_scale(self) -> Tensor:
+        """``Var`` of the ``Standardize`` transform: standardized -> original units of Y^2."""
+        return self.outcome_transform.stdvs.detach().reshape(()) ** 2
+
+    def posterior(
+        self,
+        X: Tensor,
+        output_indices: list[int] | None = None,
+        observation_noise: bool | Tensor = False,
+        posterior_transform: Any = None,
+        **kwargs: Any,
+    ) -> Posterior:
+        r"""Posterior at ``X`` (``batch_shape x q x d``) in the original units of Y.
+
+        Same arguments as ``SingleTaskGP.posterior``; the result is a
+        ``JitteredPosterior`` (a ``GPyTorchPosterior``) over ``batch_shape x q x 1``.
+        """
+        X = validate_test_X(X, self.bounds.shape[-1])
+        with jitter_context(self.fit_jitter_):
+            post = super().posterior(
+                X,
+                output_indices=output_indices,
+                observation_noise=observation_noise,
+                posterior_transform=posterior_transform,
+                **kwargs,
+            )
+        if type(post) is GPyTorchPosterior:
+            post = JitteredPosterior(post.distribution, self.fit_jitter_)
+        return post

@@ -1,0 +1,124 @@
+r"""The on-disk record of a run: ``DIR/run.json`` (its settings) and ``DIR/evaluations.csv``
+(one line per evaluation, appended, flushed and synced as soon as it completes).
+
+A run found on disk is resumed only if its settings match the run asked for; its budget may
+be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+# pandas >= 3 parses floats exactly by default (and deprecates the option); pandas 2 needs it
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
+class ResumeError(RuntimeError):
+    """The output directory holds a run that does not match the one asked for."""
+
+
+class EvaluationLog:
+    r"""Open (or resume) the record of a run in ``out``.
+
+    Args:
+        out: The run's directory (created if missing).
+        d: Number of decision variables.
+        budget: The run's budget.
+        config: Plain data identifying the run (``budget`` included).
+        resume: Continue a run found in ``out`` instead of refusing to overwrite it.
+
+    Attributes:
+        stored: ``{evaluation index (0-based): (x, y, seconds)}`` read back from disk.
+        earlier_budgets: Budgets of the earlier runs this one extends (ascending).
+    """
+
+    FILE = "evaluations.csv"
+
+    def __init__(self, out: str | Path, d: int, budget: int, config: dict, resume: bool = False):
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        self.out, self.stored, self.earlier_budgets = out, {}, []
+        log, run = out / self.FILE, out / "run.json"
+        record = dict(config)
+        if log.exists() or run.exists():
+            if not resume:
+                raise ResumeError(f"{out} already holds a run: resume it, or choose another directory")
+            saved = json.loads(run.read_text()) if run.exists() else {}
+            earlier = [int(b) for b in saved.pop("earlier_budgets", [])]
+            saved_budget = saved.pop("budget", None)
+            asked = {k: v for k, v in config.items() if k != "budget"}
+            if saved and saved != asked:
+                diff = {k: (saved.get(k), asked.get(k)) for k in set(saved) | set(asked) if saved.get(k) != asked.get(k)}
+                raise ResumeError(f"{out} holds a different run; differences (saved, asked): {diff}")
+            if saved_budget is not None and saved_budget > budget:
+                raise ResumeError(f"{out} holds a run of budget {saved_budget}: it can be resumed with that budget "
+                                  f"or extended to a larger one, not cut to {budget}")
+            if saved_budget is not None and saved_budget < budget:
+                earlier.append(int(saved_budget))
+            _truncate_partial_line(log)
+            self.stored = read_log(log, d) if log.exists() else {}
+            if self.stored and max(self.stored) >= budget:
+                raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
+            self.earlier_budgets = sorted(set(earlier))
+            if self.earlier_budgets:
+                record["earlier_budgets"] = self.earlier_budgets
+        run.write_text(json.dumps(record, indent=2))
+        new = not log.exists() or log.stat().st_size == 0
+        self._file = open(log, "a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            self._writer.writerow(["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)])
+            self._sync()
+
+    def append(self, index: int, x: np.ndarray, value: float, seconds: float) -> None:
+        """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact)."""
+        self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x])
+        self._sync()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+
+def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, float]]:
+    r"""``{evaluation index (0-based): (x, y, seconds)}`` from an evaluations log.
+
+    Read with pandas with round-trip floats (every value exactly as written); a last line
+    cut by a kill is left out.
+
+    Args:
+        path: The ``evaluations.csv`` file.
+        d: Number of decision variables (columns ``x_0 .. x_{d-1}``).
+    """
+    path = Path(path)
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    if not text.strip():
+        return {}
+    columns = ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)]
+    frame = pd.read_csv(io.StringIO(text), **_ROUND_TRIP)
+    if list(frame.columns) != columns:
+        raise ResumeError(f"{path} has columns {list(frame.columns)}; expected {columns}")
+    frame = frame.dropna()
+    X = frame[columns[3:]].to_numpy(dtype=np.float64)
+    return {int(e) - 1: (X[k], float(v), float(s))
+            for k, (e, v, s) in enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"]))}
+
+
+def _truncate_partial_line(path: Path) -> None:
+    """Drop a last line left unfinished by a kill, so appends start on a fresh line."""
+    data = path.read_bytes() if path.exists() else b""
+    if data and not data.endswith(b"\n"):
+        path.write_bytes(data[: data.rfind(b"\n") + 1])

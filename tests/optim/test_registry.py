@@ -1,0 +1,39 @@
+import pytest
+
+from stormbo.optim import OPTIMIZERS, BayesianOptimization, GeneticAlgorithm, RandomSearch, make_optimizer
+from stormbo.optim.optuna_samplers import TPE
+
+EXPECTED = {"bo": BayesianOptimization, "ga": GeneticAlgorithm, "ga-paper": GeneticAlgorithm, "random": RandomSearch,
+            "tpe": TPE}
+PAPER = ["bo", "ga", "ga-paper", "random", "tpe"]  # the comparison of docs/results.md
+
+
+@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+def test_every_name_builds_its_optimizer(branin, name):
+    optimizer = make_optimizer(name, branin, 6, 3, progress=False)
+    assert optimizer.name == name and (optimizer.budget, optimizer.seed) == (6, 3)
+    if name in EXPECTED:
+        assert type(optimizer) is EXPECTED[name]
+    assert branin.calls == 0  # built, not run
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_the_paper_comparison_runs_by_name(branin, name):
+    result = make_optimizer(name, branin, 6, 3, progress=False).run()
+    assert result.optimizer == name and branin.calls == 6
+
+
+def test_the_names_of_the_paper_comparison_are_registered():
+    assert set(PAPER) <= set(OPTIMIZERS)
+
+
+def test_options_reach_the_optimizer(branin):
+    assert make_optimizer("bo", branin, 10, 0, n_init=3).n_init == 3
+    assert make_optimizer("ga", branin, 10, 0, population=4).params["population"] == 4
+    assert make_optimizer("ga-paper", branin, 10, 0).preset == "paper"
+
+
+def test_unknown_name_lists_the_known_ones(branin):
+    with pytest.raises(ValueError, match="unknown optimizer 'hill-climbing-xyz'") as error:
+        make_optimizer("hill-climbing-xyz", branin, 10, 0)
+    assert all(name in str(error.value) for name in OPTIMIZERS)
