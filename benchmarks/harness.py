@@ -13,7 +13,7 @@ import tempfile
 from stormbo.benchmark import compare
 
 
-def main():
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--budget", type=int, default=30)

@@ -169,7 +169,7 @@ def uq_section(root: Path) -> str:
     return "\n".join(lines)
 
 
-def main():
+def main() -> None:
     roots = [Path(p) for p in sys.argv[1:]]
     print("# Results: BO against GA, random search and TPE; uncertainty under a storm ensemble\n")
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "

@@ -1,42 +1,84 @@
-"""Command line: ``stormbo COMMAND ...`` (also ``python -m stormbo``).
+"""Command line: ``stormbo COMMAND ...`` (also ``python -m stormbo``). It parses and prints;
+the work is the library's.
 
     stormbo scenarios
-    stormbo simulate gamma --actions 0.34,1,0.21,0.2 [--plot out.png]
-    stormbo optimize gamma --optimizer bo|ga|ga-paper|random --budget 30 --seed 0 --out DIR [--resume]
-    stormbo compare gamma --optimizers bo,ga,random --seeds 30 --budget 30 [--workers K | --scheduler ADDR] --out DIR
+    stormbo simulate gamma|PROBLEM.toml --actions 0.34,1,0.21,0.2 [--plot out.png]
+    stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
+        [--n-init N] [--resume]
+    stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
+        [--workers K | --scheduler ADDR] --out DIR
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
+import textwrap
+import warnings
 
 import numpy as np
 
+#: Third-party warnings the command line hides, ``(start of the message, category)``:
+#: torch's deprecation of ``torch.jit.script``, raised when gpytorch is imported (a
+#: DeprecationWarning up to torch 2.13, a FutureWarning from 2.14). Our own warnings show.
+THIRD_PARTY_WARNINGS: tuple[tuple[str, type[Warning]], ...] = (
+    ("`torch.jit.script` is deprecated", FutureWarning),
+    ("`torch.jit.script` is deprecated", DeprecationWarning),
+)
 
-def main(argv: list[str] | None = None) -> int:
+PROBLEM_HELP = "a scenario from `stormbo scenarios` or a problem file (.toml)"
+
+
+def quiet_third_party() -> None:
+    """Ignore :data:`THIRD_PARTY_WARNINGS` in this process and in the processes it spawns
+    (Dask's and the env's workers inherit ``sys.warnoptions`` as ``-W`` options)."""
+    for message, category in THIRD_PARTY_WARNINGS:
+        warnings.filterwarnings("ignore", message=re.escape(message), category=category)
+        option = f"ignore:{message}:{category.__name__}"
+        if option not in sys.warnoptions:
+            sys.warnoptions.append(option)
+
+
+def one_torch_thread() -> None:
+    """Fit the surrogates on one torch thread, as the harness's workers do: GP fits of a
+    few hundred points gain nothing from more, a busy machine loses much (an MLH-GP fit
+    took 93 s on two threads beside simulations, 7 s on one), and a run is bit-reproducible
+    only at a fixed thread count. A process-wide setting: the command line's, not the
+    library's."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of ``stormbo``."""
     parser = argparse.ArgumentParser(prog="stormbo", description="Stormwater control by Bayesian optimization.")
     commands = parser.add_subparsers(dest="command", required=True)
 
     commands.add_parser("scenarios", help="list the scenarios with their controls and objectives")
 
     simulate = commands.add_parser("simulate", help="one decision against the uncontrolled network")
-    simulate.add_argument("scenario", help="a name from `stormbo scenarios`")
+    simulate.add_argument("scenario", help=PROBLEM_HELP)
     simulate.add_argument("--actions", required=True, help="comma-separated settings in [0, 1], one per control")
     simulate.add_argument("--plot", metavar="PNG", help="write depths and flows, controlled vs uncontrolled")
 
     optimize = commands.add_parser("optimize", help="search a scenario's best decision")
-    optimize.add_argument("scenario", help="a name from `stormbo scenarios`")
-    optimize.add_argument("--optimizer", default="bo", choices=list(OPTIMIZERS))
+    optimize.add_argument("scenario", help=PROBLEM_HELP)
+    optimize.add_argument("--optimizer", default="bo",
+                          help="a name of stormbo.optim.OPTIMIZERS, e.g. bo (default), ga, ga-paper, random, tpe")
     optimize.add_argument("--budget", type=int, default=30, help="number of simulations (default 30)")
     optimize.add_argument("--seed", type=int, default=0)
+    optimize.add_argument("--n-init", type=int, default=None,
+                          help="bo only: initial design points (default: bo's, fitted to the budget)")
     optimize.add_argument("--out", required=True, help="directory for history.csv, result.json, convergence.png")
-    optimize.add_argument("--resume", action="store_true", help="continue the run found in --out")
+    optimize.add_argument("--resume", action="store_true",
+                          help="continue the run found in --out (also to a larger --budget)")
     optimize.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
 
     comp = commands.add_parser("compare", help="many seeds x many optimizers on Dask, with tables and plots")
-    comp.add_argument("scenario", help="a name from `stormbo scenarios`")
+    comp.add_argument("scenario", help=PROBLEM_HELP)
     comp.add_argument("--optimizers", default="bo,ga,random", help="comma-separated (default bo,ga,random)")
     comp.add_argument("--seeds", type=int, default=30, help="seeds 0..N-1 (default 30)")
     comp.add_argument("--budget", type=int, default=30, help="simulations per run (default 30)")
@@ -55,67 +97,142 @@ def main(argv: list[str] | None = None) -> int:
     uq.add_argument("--seed", type=int, default=0)
     uq.add_argument("--q", type=int, default=1, help="BO batch size (default 1)")
     uq.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
+    return parser
 
-    args = parser.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``stormbo ARGV`` and return the exit code (0 done, 1 a run failed, 2 bad input)."""
+    quiet_third_party()  # before anything imports gpytorch
+    args = parser().parse_args(argv)
+    commands = {"scenarios": scenarios_command, "simulate": simulate_command, "optimize": optimize_command,
+                "compare": compare_command, "uq": uq_command}
     try:
-        if args.command == "scenarios":
-            return scenarios()
-        if args.command == "simulate":
-            return simulate_command(args.scenario, args.actions, args.plot)
-        if args.command == "optimize":
-            return optimize_command(args)
-        if args.command == "compare":
-            return compare_command(args)
-        if args.command == "uq":
-            return uq_command(args)
+        return commands[args.command](args)
     except (ValueError, FileNotFoundError) as exc:
         print(f"stormbo: error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # SimulationError, ResumeError: the run's state is on disk
         print(f"stormbo: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    return 0  # pragma: no cover
 
 
-OPTIMIZERS = {"bo": "BayesianOptimization", "ga": "GeneticAlgorithm", "ga-paper": "GeneticAlgorithm",
-              "random": "RandomSearch", "tpe": "TPE (Optuna, the peers extra)"}
+def scenarios_command(args: argparse.Namespace) -> int:
+    """``stormbo scenarios``: each scenario's description (its docstring's first paragraph),
+    controls, fixed settings and objective."""
+    import inspect
 
-
-def make_env(name: str, **kwargs):
     from stormbo.envs import SCENARIOS
 
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; one of {', '.join(SCENARIOS)}")
-    return SCENARIOS[name](**kwargs)
+    for name, cls in SCENARIOS.items():
+        env = cls()
+        paragraph = " ".join(inspect.cleandoc(cls.__doc__ or "").split("\n\n")[0].split())
+        print(textwrap.fill(f"{name}: {paragraph}", width=100, subsequent_indent="    "))
+        print(f"  controls ({env.dim}): {', '.join(env.controls)}")
+        if env.fixed:
+            print(f"  fixed: {', '.join(f'{k}={v:g}' for k, v in env.fixed.items())}")
+        print(f"  objective: {env.objective!r}\n")
+    return 0
 
 
-def make_optimizer(name: str, objective, budget: int, seed: int, **kwargs):
-    """An optimizer by its CLI name (``bo``, ``ga``, ``ga-paper``, ``random``, ``tpe``)."""
-    if name not in OPTIMIZERS:
-        raise ValueError(f"unknown optimizer {name!r}; one of {', '.join(OPTIMIZERS)}")
-    if name == "bo":
-        from stormbo.optim.bo import BayesianOptimization
+def simulate_command(args: argparse.Namespace) -> int:
+    """``stormbo simulate``: one decision's hydrologic summary against the uncontrolled
+    network's (``stormbo.envs.summary.summarize``), and optionally the Fig. 3-style plot."""
+    from stormbo.envs import make_env
+    from stormbo.envs.summary import summarize
 
-        return BayesianOptimization(objective, budget, seed, **kwargs)
-    from stormbo.optim import GeneticAlgorithm, RandomSearch
+    try:
+        x = np.array([float(a) for a in args.actions.split(",")])
+    except ValueError:
+        raise ValueError(f"--actions must be comma-separated numbers, got {args.actions!r}") from None
+    with make_env(args.scenario) as env:
+        env.check(x)
+        controlled, uncontrolled = env.simulate(x), env.simulate(None)
+    ours, base = summarize(env, controlled), summarize(env, uncontrolled)
+    print(f"{env.name}: {', '.join(f'{c}={v:g}' for c, v in zip(env.controls, x))} vs uncontrolled")
+    width = max(44, *(len(label) + 2 for label in ours.index))
+    print(f"  {'':<{width}}{'controlled':>14}{'uncontrolled':>14}{'change':>10}")
+    for label, a in ours.items():
+        b = base[label]
+        change = f"{100 * (a - b) / b:+.2f}%" if b else ""
+        print(f"  {label:<{width}}{a:>14.6g}{b:>14.6g}{change:>10}")
+    plot = args.plot
+    if plot:
+        from stormbo.plotting import plot_response
 
-    if name == "tpe":
-        from stormbo.optim.tpe import TPE
-
-        return TPE(objective, budget, seed, **kwargs)
-    if name == "random":
-        return RandomSearch(objective, budget, seed, **kwargs)
-    return GeneticAlgorithm(objective, budget, seed, preset="real" if name == "ga" else "paper", **kwargs)
+        plot_response(env, controlled, uncontrolled).savefig(plot, dpi=120, bbox_inches="tight")
+        print(f"  plot: {plot}")
+    return 0
 
 
-def compare_command(args) -> int:
+def optimize_command(args: argparse.Namespace) -> int:
+    """``stormbo optimize``: one run, persisted in ``--out`` (resumable, extendable)."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from stormbo.envs import make_env
+    from stormbo.optim import make_optimizer
+    from stormbo.plotting import plot_convergence
+
+    one_torch_thread()
+
+    options = {}
+    if args.n_init is not None:
+        if args.optimizer != "bo":
+            raise ValueError(f"--n-init applies to --optimizer bo only, not {args.optimizer}")
+        options["n_init"] = args.n_init
+    with make_env(args.scenario, max_workers=args.workers) as env:
+        optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume,
+                                   **options)
+        result = optimizer.run()
+        n_simulated = optimizer.last_evaluations.n_simulated
+        baseline = env.uncontrolled()
+        recommended = _recommendation(env, result)
+    out = Path(args.out)
+    fig = plot_convergence({args.optimizer: [result.history]}, title=f"{env.name}, seed {args.seed}")
+    fig.savefig(out / "convergence.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    print(f"{env.name}, {args.optimizer}, seed {args.seed}, {args.budget} simulations "
+          f"({n_simulated} run now, {args.budget - n_simulated} read back from {out / 'evaluations.csv'})")
+    print(f"  best decision:  {_decision(env, result.best_x)}")
+    print(f"  performance:    {result.best_y:.6g} (uncontrolled {baseline:.6g}, "
+          f"{100 * (result.best_y - baseline) / baseline:+.2f}%)")
+    if recommended is not None:
+        print(f"  recommended:    {recommended}")
+    print(f"  wrote {out / 'history.csv'}, {out / 'result.json'}, {out / 'convergence.png'}")
+    return 0
+
+
+def _decision(env, x: np.ndarray) -> str:
+    return ", ".join(f"{c}={v:.4f}" for c, v in zip(env.controls, x))
+
+
+def _recommendation(env, result) -> str | None:
+    """What to print about the optimizer's recommendation when it is not the best evaluated
+    decision: how it was chosen (``result.info["recommendation"]``) and its performance,
+    looked up in the history when it was evaluated there (no simulation), else simulated
+    once outside the budget, and said so."""
+    if np.array_equal(result.recommended_x, result.best_x):
+        return None
+    rule = result.info.get("recommendation", {}).get("rule")
+    text = _decision(env, result.recommended_x) + (f" ({rule})" if rule else "")
+    X = result.history.filter(regex=r"^x_\d+$").to_numpy()
+    hits = np.flatnonzero((X == result.recommended_x).all(axis=1))
+    if len(hits):
+        row = result.history.iloc[hits[0]]
+        return f"{text} -> {row['y']:.6g} (evaluation {int(row['evaluation'])}, no further simulation)"
+    return f"{text} -> {env(result.recommended_x[None]).item():.6g} (one more simulation, not in the budget)"
+
+
+def compare_command(args: argparse.Namespace) -> int:
+    """``stormbo compare``: :func:`stormbo.benchmark.compare`, then its table."""
+    from pathlib import Path
+
     from stormbo.benchmark import compare
 
     optimizers = [o.strip() for o in args.optimizers.split(",") if o.strip()]
-    evaluations, summary = compare(args.scenario, optimizers, args.seeds, args.budget,
-                                   client=args.scheduler, out=args.out, workers=args.workers)
-    from pathlib import Path
-
+    evaluations, _ = compare(args.scenario, optimizers, args.seeds, args.budget,
+                             client=args.scheduler, out=args.out, workers=args.workers)
     out = Path(args.out)
     print((out / "summary.md").read_text())
     a = evaluations.attrs
@@ -125,18 +242,21 @@ def compare_command(args) -> int:
     return 0
 
 
-def uq_command(args) -> int:
+def uq_command(args: argparse.Namespace) -> int:
+    """``stormbo uq``: the storm-ensemble experiment (:func:`stormbo.uq.run_uq`)."""
     import time
     from pathlib import Path
 
     from stormbo.envs import UncertainTheta
     from stormbo.uq import UQConfig, run_uq
 
+    one_torch_thread()
+
     config = UQConfig(n_valves=args.valves, budget=args.budget, n_uniform=args.uniform, seed=args.seed, q=args.q)
     config.check()
-    storms = args.storms_csv
     t0 = time.perf_counter()
-    with UncertainTheta(storms=storms, n_storms=args.storms, seed=args.seed, max_workers=args.workers) as env:
+    with UncertainTheta(storms=args.storms_csv, n_storms=args.storms, seed=args.seed,
+                        max_workers=args.workers) as env:
         result = run_uq(env, out=args.out, config=config, log=lambda m: print(f"  {m}", flush=True))
     out = Path(args.out)
     n = result.noise
@@ -156,100 +276,6 @@ def uq_command(args) -> int:
     print(f"  {time.perf_counter() - t0:.1f} s; wrote {out / 'empirical.csv'}, {out / 'metrics.csv'}, "
           f"{out / 'fig6.png'}, {out / 'uq.json'}")
     return 0
-
-
-def optimize_command(args) -> int:
-    from pathlib import Path
-
-    from stormbo.plotting import plot_convergence
-
-    with make_env(args.scenario, max_workers=args.workers) as env:
-        optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume)
-        result = optimizer.run()
-        baseline = env.uncontrolled()
-        recommended = None
-        if not np.array_equal(result.recommended_x, result.best_x):
-            recommended = env(result.recommended_x).item()
-    out = Path(args.out)
-    fig = plot_convergence({args.optimizer: [result.history]}, title=f"{env.name}, seed {args.seed}")
-    fig.savefig(out / "convergence.png", dpi=120, bbox_inches="tight")
-    best = ", ".join(f"{c}={v:.4f}" for c, v in zip(env.controls, result.best_x))
-    print(f"{env.name}, {args.optimizer}, seed {args.seed}, {args.budget} simulations")
-    print(f"  best decision:  {best}")
-    print(f"  performance:    {result.best_y:.6g} (uncontrolled {baseline:.6g}, "
-          f"{100 * (result.best_y - baseline) / baseline:+.2f}%)")
-    if recommended is not None:
-        rec = ", ".join(f"{c}={v:.4f}" for c, v in zip(env.controls, result.recommended_x))
-        print(f"  model's argmin: {rec} -> {recommended:.6g} (one more simulation, not in the budget)")
-    print(f"  wrote {out / 'history.csv'}, {out / 'result.json'}, {out / 'convergence.png'}")
-    return 0
-
-
-def scenarios() -> int:
-    from stormbo.envs import SCENARIOS
-
-    for name, cls in SCENARIOS.items():
-        env = cls()
-        doc = (cls.__doc__ or "").strip().splitlines()[0]
-        print(f"{name}: {doc}")
-        print(f"  controls ({env.dim}): {', '.join(env.controls)}")
-        if env.fixed:
-            print(f"  fixed: {', '.join(f'{k}={v:g}' for k, v in env.fixed.items())}")
-        print(f"  objective: {env.objective!r}\n")
-    return 0
-
-
-def simulate_command(name: str, actions: str, plot: str | None) -> int:
-    from stormbo.envs import FlowExceedance, Flooding, LoadingExceedance
-
-    env = make_env(name)
-    try:
-        x = np.array([float(a) for a in actions.split(",")])
-    except ValueError:
-        raise ValueError(f"--actions must be comma-separated numbers, got {actions!r}") from None
-    env.check(x)
-    controlled, uncontrolled = env.simulate(x), env.simulate(None)
-    env.close()
-    to_m3 = env.network.m3_per_s
-    units = env.network.flow_units.lower()
-    rows = [("performance (lower is better)", controlled.attrs["performance"], uncontrolled.attrs["performance"])]
-    total_above = [0.0, 0.0]
-    for term in env.objective.terms:
-        if isinstance(term, FlowExceedance):
-            col = f"flow {term.link}"
-            rows.append((f"peak flow {term.link} ({units})", controlled[col].max(), uncontrolled[col].max()))
-            above = [_integral(f, f[col] - term.threshold) * to_m3 for f in (controlled, uncontrolled)]
-            rows.append((f"volume above {term.threshold:g} {units} at {term.link} (m3)", *above))
-            total_above = [t + a for t, a in zip(total_above, above)]
-        elif isinstance(term, LoadingExceedance):
-            loads = [term.loading({r: f[r.label].to_numpy() for r in term.readings}) for f in (controlled, uncontrolled)]
-            rows.append((f"peak load at {term.node} (kg/s)", loads[0].max(), loads[1].max()))
-            mass = [_integral(f, load - term.threshold) for f, load in zip((controlled, uncontrolled), loads)]
-            rows.append((f"load above {term.threshold:g} kg/s at {term.node} (kg)", *mass))
-        elif isinstance(term, Flooding):
-            col = f"flooding {term.node}"
-            rows.append((f"flooding at {term.node} (m3)", *(_integral(f, f[col]) * to_m3 for f in (controlled, uncontrolled))))
-    print(f"{env.name}: {', '.join(f'{c}={v:g}' for c, v in zip(env.controls, x))} vs uncontrolled")
-    print(f"  {'':<44}{'controlled':>14}{'uncontrolled':>14}{'change':>10}")
-    for label, a, b in rows:
-        change = f"{100 * (a - b) / b:+.2f}%" if b else ""
-        print(f"  {label:<44}{a:>14.6g}{b:>14.6g}{change:>10}")
-    if total_above[1] > 0:
-        cut = 100 * (1 - total_above[0] / total_above[1])
-        print(f"  volume above the thresholds cut by {cut:.2f}%")
-    if plot:
-        from stormbo.plotting import plot_response
-
-        plot_response(env, controlled, uncontrolled).savefig(plot, dpi=120, bbox_inches="tight")
-        print(f"  plot: {plot}")
-    return 0
-
-
-def _integral(frame, values) -> float:
-    """Time integral of max(values, 0) over the frame's steps (value x step seconds)."""
-    seconds = np.diff(frame.index.to_numpy()).astype("timedelta64[ns]").astype(np.float64) / 1e9
-    positive = np.maximum(np.asarray(values, dtype=np.float64), 0.0)
-    return float(np.sum(positive[1:] * seconds))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,29 +1,99 @@
+import dataclasses
+import inspect
+import re
 import subprocess
 import sys
+import threading
 
-from stormbo.cli import main
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from torch.quasirandom import SobolEngine
+
+from stormbo.cli import _recommendation, main
+from stormbo.envs import SCENARIOS, Theta
+from stormbo.optim import RandomSearch
+from tests.envs.conftest import oracle
+
+THETA_TOML = """
+inp = "pystorms:theta"
+controls = ["1", "2"]
+name = "theta-file"
+
+[[objective]]
+term = "FlowExceedance"
+link = "8"
+threshold = 0.5
+weight = 10.0
+
+[[objective]]
+term = "Flooding"
+node = "P1"
+weight = 0.0
+penalty = 1e6
+
+[[objective]]
+term = "Flooding"
+node = "P2"
+weight = 0.0
+penalty = 1e6
+"""
 
 
-def test_scenarios_lists_controls_and_objectives(capsys):
-    assert main(["scenarios"]) == 0
-    out = capsys.readouterr().out
-    for name in ("gamma", "gamma-pystorms", "epsilon", "theta"):
-        assert f"\n{name}: " in "\n" + out
-    assert "controls (4): O1, O2, O3, O4" in out
-    assert "controls (11): ISD001" in out
-    assert "FlowExceedance(link='O1', threshold=4.0, weight=1.0)" in out
+def stormbo(*args, **kwargs):
+    """``python -W default -m stormbo ARGS`` (every warning shown, as on a fresh clone with
+    torch >= 2.14, whose FutureWarning shows by default)."""
+    return subprocess.run([sys.executable, "-W", "default", "-m", "stormbo", *args], capture_output=True, text=True,
+                          timeout=600, **kwargs)
 
 
-def test_simulate_compares_with_uncontrolled_and_plots(tmp_path):
+@pytest.fixture(scope="module")
+def uncontrolled_theta():
+    """pystorms' own theta with both valves open (the network's own settings)."""
+    return oracle("theta", [1.0, 1.0])
+
+
+def test_scenarios_lists_controls_objectives_and_whole_descriptions():
+    out = stormbo("scenarios")
+    assert out.returncode == 0 and out.stderr == ""  # no third-party warning
+    text = out.stdout
+    for name in SCENARIOS:
+        assert f"\n{name}: " in "\n" + text
+    assert "controls (4): O1, O2, O3, O4" in text
+    assert "controls (11): ISD001" in text
+    assert "FlowExceedance(link='O1', threshold=4.0, weight=1.0)" in text
+    descriptions = re.findall(r"^([\w-]+): (.*?)\n  controls", text, flags=re.S | re.M)
+    assert [name for name, _ in descriptions] == list(SCENARIOS)
+    for name, description in descriptions:
+        assert all(len(line) <= 100 for line in description.splitlines())
+        words = " ".join(description.split())
+        assert words.endswith("."), (name, words)  # whole sentences
+        assert words in " ".join(inspect.getdoc(SCENARIOS[name]).split())
+    epsilon = dict(descriptions)["epsilon"]
+    assert "the TSS load to the treatment plant kept below 1.075 kg/s." in " ".join(epsilon.split())
+
+
+@pytest.mark.parametrize("problem", ["theta", "theta.toml"])
+def test_simulate_compares_with_uncontrolled_and_plots(problem, tmp_path, uncontrolled_theta):
+    (tmp_path / "theta.toml").write_text(THETA_TOML)
     png = tmp_path / "theta.png"
-    out = subprocess.run(
-        [sys.executable, "-m", "stormbo", "simulate", "theta", "--actions", "0.4,0.6", "--plot", str(png)],
-        capture_output=True, text=True, check=True,
-    ).stdout
-    assert "performance (lower is better)" in out
-    assert "peak flow 8 (cms)" in out and "volume above 0.5 cms at 8 (m3)" in out
-    assert png.stat().st_size > 10_000
-    assert png.read_bytes()[:4] == b"\x89PNG"
+    out = stormbo("simulate", problem, "--actions", "0.4,0.6", "--plot", str(png), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""  # no third-party warning
+    rows = {}
+    for line in out.stdout.splitlines()[2:]:
+        match = re.fullmatch(r"  (.+?)\s+(\S+)\s+(\S+)\s*([+-][0-9.]+%)?", line)
+        if match and not line.startswith("  plot:"):
+            rows[match[1]] = (float(match[2]), float(match[3]), match[4])
+    controlled, uncontrolled, change = rows["performance (lower is better)"]
+    assert controlled == pytest.approx(oracle("theta", [0.4, 0.6]), rel=1e-5)  # printed to 6 digits
+    assert uncontrolled == pytest.approx(uncontrolled_theta, rel=1e-5)
+    assert change == f"{100 * (controlled - uncontrolled) / uncontrolled:+.2f}%"
+    assert {"peak flow 8 (cms)", "volume above 0.5 cms at 8 (m3)", "flooding at P1 (m3)",
+            "volume above the thresholds (m3)"} <= set(rows)
+    assert rows["volume above the thresholds (m3)"][:2] == rows["volume above 0.5 cms at 8 (m3)"][:2]  # one link
+    assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 10_000
 
 
 def test_simulate_rejects_bad_actions(capsys):
@@ -31,18 +101,105 @@ def test_simulate_rejects_bad_actions(capsys):
     assert "outside the bounds [0, 1] of control '2'" in capsys.readouterr().err
     assert main(["simulate", "theta", "--actions", "0.5"]) == 2
     assert "X has 1 columns but theta has 2 controls" in capsys.readouterr().err
+    assert main(["simulate", "theta", "--actions", "0.5,a"]) == 2
+    assert "--actions must be comma-separated numbers" in capsys.readouterr().err
     assert main(["simulate", "nope", "--actions", "0.5"]) == 2
     assert "unknown scenario 'nope'" in capsys.readouterr().err
 
 
-def test_optimize_writes_its_files_and_resumes(tmp_path, capsys):
+def test_optimize_writes_its_files_resumes_and_extends(tmp_path, capsys, uncontrolled_theta):
     out = tmp_path / "run"
-    assert main(["optimize", "theta", "--optimizer", "ga", "--budget", "6", "--seed", "1", "--out", str(out)]) == 0
+    args = ["optimize", "theta", "--optimizer", "ga", "--seed", "1", "--out", str(out)]
+    assert main(args + ["--budget", "4"]) == 0
     text = capsys.readouterr().out
-    assert "best decision:  1=" in text and "uncontrolled 1630.34" in text
+    history = pd.read_csv(out / "history.csv")
+    assert len(history) == 4
+    assert f"performance:    {history['y'].min():.6g} (uncontrolled {uncontrolled_theta:.6g}," in text
+    assert "4 simulations (4 run now, 0 read back" in text
     for name in ("history.csv", "result.json", "convergence.png", "evaluations.csv"):
         assert (out / name).stat().st_size > 0
-    assert main(["optimize", "theta", "--optimizer", "ga", "--budget", "6", "--seed", "1", "--out", str(out)]) == 1
+    assert main(args + ["--budget", "4"]) == 1
     assert "already holds a run" in capsys.readouterr().err
-    assert main(["optimize", "theta", "--optimizer", "ga", "--budget", "6", "--seed", "1", "--out", str(out),
-                 "--resume"]) == 0
+    assert main(args + ["--budget", "6", "--resume"]) == 0  # a finished run continues to a larger budget
+    assert "6 simulations (2 run now, 4 read back" in capsys.readouterr().out
+    longer = pd.read_csv(out / "history.csv")
+    assert len(longer) == 6
+    assert longer.iloc[:4].drop(columns="seconds").equals(history.drop(columns="seconds"))
+    assert len(pd.read_csv(out / "evaluations.csv")) == 6  # 6 simulations in all, none repeated
+
+
+def test_n_init_is_for_bo_only(tmp_path, capsys):
+    assert main(["optimize", "theta", "--optimizer", "ga", "--n-init", "3", "--out", str(tmp_path / "ga")]) == 2
+    assert "--n-init applies to --optimizer bo only" in capsys.readouterr().err
+    assert not (tmp_path / "ga").exists()  # refused before any simulation
+    assert main(["optimize", "theta", "--optimizer", "nope", "--out", str(tmp_path / "nope")]) == 2
+    assert "unknown optimizer 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "nope").exists()
+    out = tmp_path / "bo"
+    assert main(["optimize", "theta", "--n-init", "2", "--budget", "4", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    history = pd.read_csv(out / "history.csv")
+    assert f"performance:    {history['y'].min():.6g}" in text
+    assert "one more simulation" not in text  # a deterministic objective: the best evaluated
+    sobol = SobolEngine(2, scramble=True, seed=0).draw(3, dtype=torch.double).numpy()  # theta's bounds: [0, 1]
+    X = history.filter(like="x_").to_numpy()
+    assert np.array_equal(X[:2], sobol[:2])  # the initial design: 2 Sobol points,
+    assert not np.allclose(X[2], sobol[2])  # then BO's own (the default design, 3 points, would go on)
+
+
+def test_the_recommendation_is_looked_up_before_it_is_simulated():
+    with Theta(max_workers=0) as env:
+        result = RandomSearch(env, budget=3, seed=0).run()
+        worst = int(np.argmax(result.history["y"]))
+        evaluated = dataclasses.replace(result, recommended_x=result.history.filter(like="x_").to_numpy()[worst])
+        text = _recommendation(env, evaluated)
+        assert text.endswith(f"-> {result.history['y'][worst]:.6g} (evaluation {worst + 1}, no further simulation)")
+        new = dataclasses.replace(result, recommended_x=np.array([0.25, 0.75]))
+        text = _recommendation(env, new)
+        assert text.endswith(f"-> {oracle('theta', [0.25, 0.75]):.6g} (one more simulation, not in the budget)")
+        assert _recommendation(env, result) is None  # the best evaluated: nothing more to say
+
+
+def test_compare_end_to_end_with_progress_in_a_pipe(tmp_path):
+    """`stormbo compare` in a pipe: plain progress lines while it runs (runs done and the
+    best so far per optimizer), no third-party warning (from the workers either), the table."""
+    out = tmp_path / "cmp"
+    lines = []  # (stderr line, whether the command was still running when it arrived)
+    with subprocess.Popen([sys.executable, "-W", "default", "-m", "stormbo", "compare", "theta", "--optimizers",
+                           "random,ga", "--seeds", "2", "--budget", "4", "--workers", "2", "--out", str(out)],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+
+        def read():
+            for line in proc.stderr:
+                lines.append((line.rstrip("\n"), proc.poll() is None))
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        stdout = proc.stdout.read()
+        assert proc.wait(timeout=600) == 0
+        reader.join()
+    pattern = r"theta runs: (\d)/4 \(\d+%\)((?:, (?:random|ga) [0-9.]+)+), \d+ s"
+    assert lines and all(re.fullmatch(pattern, line) for line, _ in lines), lines
+    assert lines[0][1]  # the first progress line came while the runs were going on
+    assert re.fullmatch(pattern, lines[-1][0])[1] == "4"
+    evaluations = pd.read_csv(out / "evaluations.csv")
+    assert len(evaluations) == 2 * 2 * 4
+    best = evaluations.groupby(["optimizer", "seed"])["y"].min()
+    shown = dict(part.split(" ") for part in re.fullmatch(pattern, lines[-1][0])[2][2:].split(", "))
+    assert {o: float(v) for o, v in shown.items()} == {
+        o: pytest.approx(best[o].min(), rel=1e-5) for o in ("random", "ga")}
+    for optimizer in ("random", "ga"):
+        row = next(line for line in stdout.splitlines() if line.startswith(f"| {optimizer} |"))
+        assert row.split("|")[2:4] == [" 2 ", f" {best[optimizer].mean():.6g} "]
+    assert "4 runs simulated, 0 read back from" in stdout
+
+
+def test_optimize_a_problem_file(tmp_path, capsys):
+    (tmp_path / "theta.toml").write_text(THETA_TOML)
+    out = tmp_path / "run"
+    assert main(["optimize", str(tmp_path / "theta.toml"), "--optimizer", "random", "--budget", "3", "--seed", "2",
+                 "--out", str(out)]) == 0
+    assert capsys.readouterr().out.startswith("theta-file, random, seed 2, 3 simulations")
+    with Theta(max_workers=0) as env:  # the file describes theta: the same run on the scenario
+        fresh = RandomSearch(env, budget=3, seed=2).run().history
+    assert pd.read_csv(out / "history.csv").drop(columns="seconds").equals(fresh.drop(columns="seconds"))

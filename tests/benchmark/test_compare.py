@@ -1,4 +1,4 @@
-import os
+import functools
 import signal
 import socket
 import subprocess
@@ -11,10 +11,34 @@ import pandas as pd
 import pytest
 
 from stormbo.benchmark import compare
-from stormbo.optim import GeneticAlgorithm
-from stormbo.envs import Theta
+from stormbo.envs import SWMMEnv, Theta
+from stormbo.optim import GeneticAlgorithm, RandomSearch
 
 DASK = str(Path(sys.executable).with_name("dask"))
+
+THETA_TOML = """
+inp = "pystorms:theta"
+controls = ["1", "2"]
+name = "theta-file"
+
+[[objective]]
+term = "FlowExceedance"
+link = "8"
+threshold = 0.5
+weight = 10.0
+
+[[objective]]
+term = "Flooding"
+node = "P1"
+weight = 0.0
+penalty = 1e6
+
+[[objective]]
+term = "Flooding"
+node = "P2"
+weight = 0.0
+penalty = 1e6
+"""
 
 
 def keys_once(evaluations, optimizers, seeds, budget):
@@ -39,11 +63,49 @@ def test_embedded_cluster_writes_the_tables_and_skips_finished_runs(tmp_path):
 
 def test_bad_arguments_fail_before_any_cluster():
     with pytest.raises(ValueError, match="unknown optimizers"):
-        compare("theta", ["bo", "cmaes"], seeds=1, budget=3)
-    with pytest.raises(ValueError, match="unknown scenario 'delta'"):
-        compare("delta", ["bo"], seeds=1, budget=3)
+        compare("theta", ["bo", "nope"], seeds=1, budget=3)
+    with pytest.raises(ValueError, match="unknown scenario 'nope'"):
+        compare("nope", ["bo"], seeds=1, budget=3)
     with pytest.raises(ValueError, match="seeds must be distinct"):
         compare("theta", ["bo"], seeds=[1, 1], budget=3)
+    with pytest.raises(TypeError, match="not an env"):
+        compare(Theta(), ["random"], seeds=1, budget=3)  # an env, where a factory is asked for
+    with pytest.raises(TypeError, match="returned int, not an SWMMEnv"):
+        compare(lambda **options: 3, ["random"], seeds=1, budget=3)
+
+
+def test_the_library_never_imports_the_command_line():
+    code = """if True:
+        import sys
+        from distributed import Client, LocalCluster
+        import stormbo.benchmark
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \\
+                Client(cluster) as client:
+            evaluations, _ = stormbo.benchmark.compare("theta", ["random"], 1, 2, client=client, progress=False)
+            workers = client.run(lambda: "stormbo.cli" in sys.modules)
+        print(len(evaluations), "stormbo.cli" in sys.modules, list(workers.values()))
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split("\n")[-2] == "2 False [False]"  # in the caller and in the Dask worker
+
+
+@pytest.mark.parametrize("how", ["factory", "problem file"])
+def test_a_users_own_problem_by_factory_or_file(how, tmp_path):
+    if how == "factory":
+        problem = functools.partial(SWMMEnv, "pystorms:theta", controls=["1", "2"], objective=Theta().objective,
+                                    name="theta-file")
+    else:
+        problem = tmp_path / "theta.toml"
+        problem.write_text(THETA_TOML)
+    evaluations, summary = compare(problem, ["random"], seeds=[0, 3], budget=3, workers=2, out=tmp_path / "out")
+    assert evaluations.attrs["name"] == "theta-file"
+    assert (tmp_path / "out" / "summary.md").read_text().startswith("### theta-file: best performance after 3")
+    with Theta(max_workers=0) as env:  # the same network and objective, in this process, without Dask
+        for seed in (0, 3):
+            fresh = RandomSearch(env, budget=3, seed=seed).run().history.drop(columns="seconds")
+            got = evaluations[evaluations["seed"] == seed].drop(columns=["optimizer", "seed", "seconds"])
+            assert got.reset_index(drop=True).equals(fresh)
 
 
 def _free_port():
@@ -80,20 +142,21 @@ def test_an_external_scheduler_and_workers(cluster, tmp_path):
     assert set(summary["optimizer"]) == {"ga", "random"}
 
 
-def test_a_killed_worker_still_yields_every_row_once(cluster, tmp_path):
+def test_a_killed_worker_is_retried_and_resumes(cluster, tmp_path):
     address, workers = cluster
     out = tmp_path / "out"
     results = {}
 
     def run():
-        results["frames"] = compare("theta", ["ga"], seeds=[0, 1, 2, 3], budget=40, client=address, out=out)
+        results["frames"] = compare("theta", ["ga"], seeds=[0, 1, 2, 3], budget=40, client=address, out=out,
+                                    progress=False)
 
     thread = threading.Thread(target=run)
     thread.start()
     deadline = time.time() + 120
-    while time.time() < deadline:  # wait until some run is under way
+    while time.time() < deadline:  # wait until both workers are some way into a run
         logs = list((out / "runs").glob("*/evaluations.csv")) if (out / "runs").exists() else []
-        if any(len(p.read_text().splitlines()) > 5 for p in logs):
+        if sum(len(p.read_text().splitlines()) > 6 for p in logs) >= 2:
             break
         time.sleep(0.05)
     workers[0].send_signal(signal.SIGKILL)
@@ -101,7 +164,36 @@ def test_a_killed_worker_still_yields_every_row_once(cluster, tmp_path):
     assert not thread.is_alive()
     evaluations, _ = results["frames"]
     keys_once(evaluations, ["ga"], [0, 1, 2, 3], 40)
+    # Every evaluation was simulated and persisted once: each run's log holds 40 rows, and the
+    # retried run simulated only what its log did not hold (a restart from scratch would
+    # simulate all 40 again, 160 in all).
+    for run_dir in (out / "runs").iterdir():
+        log = pd.read_csv(run_dir / "evaluations.csv")
+        assert sorted(log["evaluation"]) == list(range(1, 41))
+    simulated = evaluations.attrs["simulated"]
+    assert sorted(simulated) == ["ga-0", "ga-1", "ga-2", "ga-3"]
+    resumed = {run: 40 - n for run, n in simulated.items() if n < 40}
+    assert len(resumed) == 1 and min(resumed.values()) >= 6, simulated
     with Theta(max_workers=0) as env:  # a retried run resumed into the uninterrupted history
         fresh = GeneticAlgorithm(env, budget=40, seed=0).run().history
     got = evaluations[evaluations["seed"] == 0].drop(columns=["optimizer", "seed"]).reset_index(drop=True)
     assert got.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
+
+
+def test_an_embedded_cluster_without_workers_is_an_error_not_a_hang(monkeypatch, tmp_path):
+    """All workers gone (here: the cluster scaled to none mid-task): compare's wait stops
+    with an error naming where the finished runs are, instead of waiting for ever."""
+    from distributed import Client, LocalCluster
+
+    from stormbo.benchmark import compare as compare_module
+
+    module = sys.modules[compare_module.__module__]
+    monkeypatch.setattr(module, "NO_WORKER_SECONDS", 2.0)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        future = client.submit(time.sleep, 60, pure=False)
+        cluster.scale(0)
+        t0 = time.monotonic()
+        with pytest.raises(RuntimeError, match="no worker for 2 s with 1 runs unfinished.*runs"):
+            list(module._completed(client, {future: ("random", 0)}, watch=True, root=tmp_path, poll=0.5))
+        assert time.monotonic() - t0 < 30
