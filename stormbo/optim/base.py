@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from stormbo.envs.simulation import SimulationError
-from stormbo.optim.log import EvaluationLog, ResumeError
+from stormbo.optim.log import EvaluationLog, ResumeError, environment
 from stormbo.progress import Progress
 
 
@@ -161,7 +161,8 @@ class Optimizer:
             recommended = info.pop("recommended_x", None)
         result = evaluations.result(self.seed, recommended, info)
         if self.out is not None:
-            (self.out / "result.json").write_text(json.dumps(result.to_dict(), indent=2))
+            saved = {**result.to_dict(), "environment": environment()}
+            (self.out / "result.json").write_text(json.dumps(saved, indent=2))
         return result
 
     def _adopt(self, saved: dict) -> None:

@@ -122,3 +122,27 @@ def _truncate_partial_line(path: Path) -> None:
     data = path.read_bytes() if path.exists() else b""
     if data and not data.endswith(b"\n"):
         path.write_bytes(data[: data.rfind(b"\n") + 1])
+
+
+#: The packages whose versions decide a run's numbers (BLAS-backed fits, the engine).
+NUMERICAL_PACKAGES = ("numpy", "scipy", "torch", "gpytorch", "botorch", "deap", "swmm-toolkit", "pystorms")
+
+
+def environment() -> dict:
+    """Where a run was computed: Python, the numerical packages' versions and the torch
+    thread count (``result.json``'s ``environment``). BO's histories are bit-reproducible
+    for a seed only within one such environment (the simulations across all of them)."""
+    import platform
+    import sys
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions = {}
+    for name in NUMERICAL_PACKAGES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    torch = sys.modules.get("torch")
+    threads = torch.get_num_threads() if torch is not None else None
+    return {"python": platform.python_version(), "machine": platform.machine(), "packages": versions,
+            "torch_threads": threads}

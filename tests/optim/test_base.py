@@ -37,6 +37,10 @@ def test_persisted_run_and_refusal_to_overwrite(branin, tmp_path):
     assert same_history(on_disk, result.history)
     saved = json.loads((tmp_path / "result.json").read_text())
     assert saved["best_y"] == result.best_y and saved["optimizer"] == "ga"
+    from importlib.metadata import version
+
+    assert saved["environment"]["packages"]["deap"] == version("deap")  # where it was computed
+    assert saved["environment"]["torch_threads"] == torch.get_num_threads()
     with pytest.raises(ResumeError, match="already holds a run"):
         GeneticAlgorithm(branin, budget=12, seed=1, out=tmp_path).run()
     with pytest.raises(ResumeError, match="holds a different run.*seed"):
