@@ -4,6 +4,7 @@ import re
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,29 +17,7 @@ from stormbo.envs import SCENARIOS, Theta
 from stormbo.optim import RandomSearch
 from tests.envs.conftest import oracle
 
-THETA_TOML = """
-inp = "pystorms:theta"
-controls = ["1", "2"]
-name = "theta-file"
-
-[[objective]]
-term = "FlowExceedance"
-link = "8"
-threshold = 0.5
-weight = 10.0
-
-[[objective]]
-term = "Flooding"
-node = "P1"
-weight = 0.0
-penalty = 1e6
-
-[[objective]]
-term = "Flooding"
-node = "P2"
-weight = 0.0
-penalty = 1e6
-"""
+THETA_TOML = (Path(__file__).resolve().parents[1] / "examples" / "theta.toml").read_text()
 
 
 def stormbo(*args, **kwargs):

@@ -16,29 +16,7 @@ from stormbo.optim import GeneticAlgorithm, RandomSearch
 
 DASK = str(Path(sys.executable).with_name("dask"))
 
-THETA_TOML = """
-inp = "pystorms:theta"
-controls = ["1", "2"]
-name = "theta-file"
-
-[[objective]]
-term = "FlowExceedance"
-link = "8"
-threshold = 0.5
-weight = 10.0
-
-[[objective]]
-term = "Flooding"
-node = "P1"
-weight = 0.0
-penalty = 1e6
-
-[[objective]]
-term = "Flooding"
-node = "P2"
-weight = 0.0
-penalty = 1e6
-"""
+THETA_TOML = (Path(__file__).resolve().parents[2] / "examples" / "theta.toml").read_text()
 
 
 def keys_once(evaluations, optimizers, seeds, budget):
