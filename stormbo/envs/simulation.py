@@ -238,6 +238,25 @@ def _getter(reading: Reading):
     return lambda: get(index, code)
 
 
+def check_inp(inp: str | os.PathLike) -> None:
+    r"""Let SWMM read (not run) an ``.inp``: a ``SimulationError`` with SWMM's code and
+    message when the file is invalid (garbage, truncated, bad parameters), else nothing.
+
+    Args:
+        inp: Path of the ``.inp`` (or ``"pystorms:NAME"``).
+    """
+    with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
+        rpt, out = os.path.join(tmp, "check.rpt"), os.path.join(tmp, "check.out")
+        try:
+            _swmm.swmm_open(resolve_inp(str(inp)), rpt, out)
+        except Exception as exc:
+            _close_quietly()
+            error = _swmm_error(exc, rpt, {})
+            raise SimulationError(f"invalid SWMM input file {inp}: {'; '.join(error.messages)}", code=error.code,
+                                  messages=error.messages) from None
+        _swmm.swmm_close()
+
+
 def _close_quietly():
     try:
         _swmm.swmm_end()

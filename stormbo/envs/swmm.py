@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from stormbo.envs.inp import read_network
 from stormbo.envs.objectives import Objective, Reading
-from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, resolve_inp, run
+from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, check_inp, resolve_inp, run
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -77,19 +77,14 @@ class SWMMEnv:
             raise FileNotFoundError(f"SWMM input file not found: {path}")
         network = read_network(path)
         self.network = network
+        if isinstance(controls, str):  # one link id, not its characters
+            controls = [controls]
         self.controls: tuple[str, ...] = tuple(str(c) for c in controls)
         if not self.controls:
             raise ValueError("controls is empty: name at least one link to control")
         if len(set(self.controls)) != len(self.controls):
             raise ValueError(f"controls has repeated links: {list(self.controls)}")
         self.fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
-        for link in self.controls + tuple(self.fixed):
-            _check_settable(network, link, path.name)
-        for link, setting in self.fixed.items():
-            if link in self.controls:
-                raise ValueError(f"link {link!r} is both controlled and fixed")
-            if not np.isfinite(setting) or setting < 0.0:
-                raise ValueError(f"fixed setting of {link!r} must be finite and >= 0, got {setting}")
         if not isinstance(objective, Objective):
             raise TypeError(f"objective must be built from stormbo.envs.objectives terms, got {type(objective).__name__}")
         self.objective = objective
@@ -97,8 +92,18 @@ class SWMMEnv:
             basins = [network.link_nodes[c][0] for c in self.controls if c in network.link_nodes]
             record = [Reading("node", b, "depth") for b in dict.fromkeys(basins)]
         self.record = tuple(dict.fromkeys(list(objective.readings) + list(record)))
-        for reading in self.record + objective.final_readings:
-            _check_reading(network, reading, path.name)
+        try:
+            for link in self.controls + tuple(self.fixed):
+                _check_settable(network, link, path.name)
+            for reading in self.record + objective.final_readings:
+                _check_reading(network, reading, path.name)
+        except ValueError:
+            check_inp(path)  # an unknown id in an invalid file: say the file is invalid (SWMM's words)
+            raise
+        for link, setting in self.fixed.items():
+            if link in self.controls:
+                raise ValueError(f"link {link!r} is both controlled and fixed")
+            _check_fixed(network, link, setting)
         self.name = name or path.stem
         if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 0):
             raise ValueError(f"max_workers must be a non-negative integer, got {max_workers!r}")
@@ -346,6 +351,17 @@ def _as_array(X) -> np.ndarray:
         return np.asarray(X, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"X must be numeric, n x d or d: {exc}") from None
+
+
+def _check_fixed(network, link: str, setting: float) -> None:
+    """A held setting SWMM takes as it is: an orifice's or weir's opening in [0, 1], a
+    pump's or outlet's setting (a speed or rating-curve factor) finite and >= 0."""
+    kind = network.links[link]
+    if kind in ("orifice", "weir"):
+        if not 0.0 <= setting <= 1.0:  # also refuses NaN
+            raise ValueError(f"fixed setting of {kind} {link!r} must be an opening in [0, 1], got {setting}")
+    elif not (np.isfinite(setting) and setting >= 0.0):
+        raise ValueError(f"fixed setting of {kind} {link!r} must be finite and >= 0, got {setting}")
 
 
 def _check_settable(network, link: str, where: str):

@@ -81,6 +81,29 @@ def test_bad_construction_names_the_problem(tmp_path):
         SWMMEnv(theta, ["1"], lambda series: 0.0)
 
 
+def test_input_a_user_gets_wrong_is_refused_or_read_as_meant():
+    theta, objective = resolve_inp("pystorms:theta"), FlowExceedance("8", 0.5)
+    one = SWMMEnv(theta, "1", objective)  # one id, not its characters
+    assert one.controls == ("1",) and one.dim == 1
+    alpha = resolve_inp("pystorms:alpha")
+    with pytest.raises(ValueError, match="orifice 'Or2' must be an opening in \\[0, 1\\], got 5.0"):
+        SWMMEnv(alpha, ["Or1"], FlowExceedance("W1", 0.0), fixed={"Or2": 5.0})
+    with pytest.raises(ValueError, match="orifice 'Or2' must be an opening"):
+        SWMMEnv(alpha, ["Or1"], FlowExceedance("W1", 0.0), fixed={"Or2": float("nan")})
+    assert SWMMEnv(alpha, ["Or1"], FlowExceedance("W1", 0.0), fixed={"Or2": 0.25}).fixed == {"Or2": 0.25}
+
+
+@pytest.mark.parametrize("cut", ["truncated", "garbage"])
+def test_an_invalid_file_is_named_invalid_with_swmms_code(tmp_path, cut):
+    """Not 'unknown link': SWMM's own reading of the file says what is wrong with it."""
+    text = Path(resolve_inp("pystorms:theta")).read_text()
+    path = tmp_path / f"{cut}.inp"
+    path.write_text(text[: len(text) // 3] if cut == "truncated" else "hello\nnot a network\n")
+    with pytest.raises(SimulationError, match=f"invalid SWMM input file .*{cut}.inp: ERROR \\d+") as info:
+        SWMMEnv(path, ["1"], FlowExceedance("8", 0.5))
+    assert info.value.code is not None and f"ERROR {info.value.code}" in str(info.value)
+
+
 def test_swmm_error_surfaces_with_code(tmp_path):
     text = Path(resolve_inp("pystorms:theta")).read_text()
     broken = tmp_path / "broken.inp"

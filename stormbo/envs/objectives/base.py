@@ -3,6 +3,7 @@ the simulation clock :data:`CLOCK` and :func:`step_lengths` for time-weighted te
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
@@ -79,7 +80,14 @@ class Term(Objective):
     #: Whether the reduction multiplies each routing step by its length.
     time_weighted: bool = False
 
+    #: Number attributes that may be infinite (e.g. an open-ended band); NaN is refused everywhere.
+    may_be_infinite: tuple[str, ...] = ()
+
     def __init__(self):
+        for key, value in vars(self).items():  # thresholds, weights, penalties: NaN would poison every value
+            if isinstance(value, float) and not (math.isfinite(value)
+                                                 or key in self.may_be_infinite and not math.isnan(value)):
+                raise ValueError(f"{type(self).__name__}: {key} must be finite, got {value!r}")
         super().__init__((self,))
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover

@@ -121,6 +121,8 @@ class DepthBand(_Timed):
         timing: Step lengths, ``"swmm"`` or ``"pystorms"`` (:func:`step_lengths`).
     """
 
+    may_be_infinite = ("low", "high", "floor", "ceiling")
+
     def __init__(self, node: str, low: float = -np.inf, high: float = np.inf, weight: float = 1.0,
                  penalty: float = 0.0, time_weighted: bool = False, timing: str = "swmm"):
         self.node, self.low, self.high = str(node), float(low), float(high)
@@ -152,6 +154,8 @@ class ExponentialDepthBand(_Timed):
         time_weighted: Weight each step by its length.
         timing: Step lengths, ``"swmm"`` or ``"pystorms"`` (:func:`step_lengths`).
     """
+
+    may_be_infinite = ("low", "high", "floor", "ceiling")
 
     def __init__(self, node: str, low: float = -np.inf, high: float = np.inf, floor: float = -np.inf,
                  ceiling: float = np.inf, max_penalty: float = 1e6, time_weighted: bool = False,

@@ -74,3 +74,15 @@ def test_composition_sums_terms_and_shares_readings(series):
 
 
 # --- time-weighted terms (and the per-step depth bands) -----------------------------------
+
+
+@pytest.mark.parametrize("make", [
+    lambda: FlowExceedance("O1", float("nan")),
+    lambda: FlowExceedance("O1", 4.0, weight=float("inf")),
+    lambda: Flooding("1", penalty=float("nan")),
+    lambda: FinalDepth("1", above=float("nan")),
+    lambda: LoadingExceedance("001", "001", "TSS", float("-inf")),
+])
+def test_a_non_finite_number_is_refused_where_the_term_is_built(make):
+    with pytest.raises(ValueError, match="must be finite"):
+        make()
