@@ -36,8 +36,17 @@ def pystorms_config(name: str) -> dict:
     import yaml
     from pystorms.config import load_config
 
+    class SafeWithTuples(yaml.SafeLoader):
+        """The safe loader plus the one Python tag pystorms' files use (``python/tuple``)."""
+
+    SafeWithTuples.add_constructor("tag:yaml.org,2002:python/tuple", lambda loader, node: tuple(
+        loader.construct_sequence(node)))
     with open(load_config(name)) as f:
-        return yaml.load(f, yaml.FullLoader)
+        loader = SafeWithTuples(f)
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
 
 
 _TARGET = {"flow": "flow", "flooding": "flooding", "depthN": "depth", "loading": "pollutant"}
