@@ -1,6 +1,5 @@
 """Scenario alpha: a combined sewer network with five regulators (pystorms' alpha)."""
 
-from stormbo.envs.inp import private_copy, set_option
 from stormbo.envs.objectives import Flooding, VolumeExceedance
 from stormbo.envs.swmm import SWMMEnv
 
@@ -18,13 +17,12 @@ class Alpha(SWMMEnv):
         dt_t * max(q_t(W_i), 0) for each weir W1..W5      overflow volume, ft3 (time-weighted)
         + 1e6 * flooding_t(n) for each of 26 nodes        flooding rate, cfs (per step)
 
-    with ``dt_t`` pystorms' step lengths (``timing="pystorms"``). Runs on a private copy
-    with ``THREADS 1`` (the shipped file asks for 4, which only slows parallel runs: the
-    results are the same). Decision: the settings of Or1..Or5 in [0, 1].
+    with ``dt_t`` pystorms' step lengths (``timing="pystorms"``). Runs with ``THREADS 1``
+    (``SWMMEnv``'s default; the shipped file asks for 4: the same results, slower in
+    parallel). Decision: the settings of Or1..Or5 in [0, 1].
     """
 
     def __init__(self, **kwargs):
         objective = sum(VolumeExceedance(w, threshold=0.0, timing="pystorms") for w in WEIRS)
         objective += sum(Flooding(n, weight=1e6) for n in FLOODING_NODES)
-        inp = private_copy("pystorms:alpha", lambda lines: set_option(lines, "THREADS", "1"), self)
-        super().__init__(inp, controls=[f"Or{i}" for i in range(1, 6)], objective=objective, name="alpha", **kwargs)
+        super().__init__("pystorms:alpha", controls=[f"Or{i}" for i in range(1, 6)], objective=objective, name="alpha", **kwargs)

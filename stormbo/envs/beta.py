@@ -2,7 +2,6 @@
 
 import dataclasses
 
-from stormbo.envs.inp import private_copy, set_option
 from stormbo.envs.objectives import FloodedVolume
 from stormbo.envs.swmm import SWMMEnv
 
@@ -22,14 +21,13 @@ class Beta(SWMMEnv):
     has start-up/shut-off depths (1 and 0.5 ft), so SWMM switches it itself; as in
     pystorms, the settings are set again before every routing step (``Task.reapply``),
     which keeps SWMM's switch to one step at most (held once, P0's setting would not
-    matter). Runs on a private copy with ``THREADS 1`` (the shipped file asks for 4: the
-    same results, several times slower in parallel). Decision: R2, P0, W0 in [0, 1].
+    matter). Runs with ``THREADS 1`` (``SWMMEnv``'s default; the shipped file asks for 4:
+    the same results, several times slower in parallel). Decision: R2, P0, W0 in [0, 1].
     """
 
     def __init__(self, **kwargs):
         objective = sum(FloodedVolume(n, weight=GALLONS_PER_FT3, timing="pystorms") for n in FLOODING_NODES)
-        inp = private_copy("pystorms:beta", lambda lines: set_option(lines, "THREADS", "1"), self)
-        super().__init__(inp, controls=["R2", "P0", "W0"], objective=objective, name="beta", **kwargs)
+        super().__init__("pystorms:beta", controls=["R2", "P0", "W0"], objective=objective, name="beta", **kwargs)
 
     def _run(self, tasks, executor, callback=None):
         return super()._run([dataclasses.replace(t, reapply=True) for t in tasks], executor, callback)

@@ -44,6 +44,7 @@ class Network:
         pollutants: Pollutant ids.
         link_nodes: ``{link id: (from node, to node)}``.
         flow_units: ``FLOW_UNITS`` of ``[OPTIONS]`` (SWMM's default: CFS).
+        threads: ``THREADS`` of ``[OPTIONS]`` (SWMM's default: 1).
     """
 
     links: dict[str, str]
@@ -51,6 +52,7 @@ class Network:
     pollutants: list[str]
     link_nodes: dict[str, tuple[str, str]]
     flow_units: str = "CFS"
+    threads: int = 1
 
     @property
     def length_units(self) -> str:
@@ -73,7 +75,7 @@ def read_network(inp: str | os.PathLike) -> Network:
         The :class:`Network`.
     """
     links, nodes, pollutants, link_nodes = {}, {}, [], {}
-    flow_units = "CFS"
+    flow_units, threads = "CFS", 1
     section = None
     with open(inp, errors="replace") as f:
         for raw in f:
@@ -94,7 +96,9 @@ def read_network(inp: str | os.PathLike) -> Network:
                 pollutants.append(words[0])
             elif section == "OPTIONS" and words[0].upper() == "FLOW_UNITS" and len(words) > 1:
                 flow_units = words[1].upper()
-    return Network(links, nodes, pollutants, link_nodes, flow_units)
+            elif section == "OPTIONS" and words[0].upper() == "THREADS" and len(words) > 1:
+                threads = int(float(words[1])) if words[1].replace(".", "", 1).isdigit() else 1
+    return Network(links, nodes, pollutants, link_nodes, flow_units, threads)
 
 
 def tokens(line: str) -> list[str]:

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stormbo.envs.inp import read_network
+from stormbo.envs.inp import private_copy, read_network, set_option
 from stormbo.envs.objectives import Objective, Reading
 from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, check_inp, resolve_inp, run
 
@@ -59,6 +59,12 @@ class SWMMEnv:
         max_workers: Size of the env's own process pool (default: the number of cores);
             0 runs the simulations in this process, one after another (e.g. inside a Dask
             worker, which is itself one process per simulation).
+        threads: SWMM's ``THREADS`` for the runs (default 1: the env runs one simulation per
+            process, several in parallel, where more threads only compete for the cores:
+            beta's file asks for 4, and 2 evaluations on 2 workers took 106 s against 10.3 s
+            with 1, the same values); ``None`` keeps the file's own. When it
+            differs from the file's, the runs use a private copy with ``THREADS`` set
+            (``self.inp`` stays the file you gave, ``self.run_inp`` is the copy).
     """
 
     def __init__(
@@ -70,6 +76,7 @@ class SWMMEnv:
         record: Sequence[Reading] | None = None,
         name: str | None = None,
         max_workers: int | None = None,
+        threads: int | None = 1,
     ):
         self.inp = str(inp)
         path = Path(resolve_inp(self.inp))
@@ -77,6 +84,11 @@ class SWMMEnv:
             raise FileNotFoundError(f"SWMM input file not found: {path}")
         network = read_network(path)
         self.network = network
+        if threads is not None and (not isinstance(threads, int) or threads < 1):
+            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        self.run_inp = self.inp  #: what the runs read: the file, or a private copy with THREADS set
+        if threads is not None and network.threads != threads:
+            self.run_inp = private_copy(self.inp, lambda lines: set_option(lines, "THREADS", str(threads)), self)
         if isinstance(controls, str):  # one link id, not its characters
             controls = [controls]
         self.controls: tuple[str, ...] = tuple(str(c) for c in controls)
@@ -214,7 +226,7 @@ class SWMMEnv:
         settings = dict(self.fixed)
         if x is not None:
             settings.update(zip(self.controls, self.check(x)[0].tolist()))
-        (result,) = self._run([Task(self.inp, settings, self.objective, self.record)], None)
+        (result,) = self._run([Task(self.run_inp, settings, self.objective, self.record)], None)
         elapsed = result.series.pop("elapsed")
         # The last swmm_step routes nothing (it returns 0): its readings repeat the state
         # of the step before, so the objective counts them but the time series does not.
@@ -242,7 +254,7 @@ class SWMMEnv:
 
     def uncontrolled(self) -> float:
         """Performance with the controls left at the ``.inp``'s own settings (the baseline)."""
-        (result,) = self._run([Task(self.inp, dict(self.fixed), self.objective)], None)
+        (result,) = self._run([Task(self.run_inp, dict(self.fixed), self.objective)], None)
         return result.value
 
     # --- plumbing ---------------------------------------------------------------------------
@@ -250,7 +262,7 @@ class SWMMEnv:
     def _task(self, row: np.ndarray) -> Task:
         settings = dict(self.fixed)
         settings.update(zip(self.controls, row.tolist()))
-        return Task(self.inp, settings, self.objective)
+        return Task(self.run_inp, settings, self.objective)
 
     def _run(self, tasks: list[Task], executor: Executor | None, callback=None) -> list[Result]:
         if not tasks:

@@ -18,7 +18,7 @@ def test_alpha_is_pystorms_alpha():
 
 def test_alpha_copy_differs_from_pystorms_only_in_threads():
     env = Alpha()
-    ours = [tokens(line) for line in Path(env.inp).read_text().splitlines()]
+    ours = [tokens(line) for line in Path(env.run_inp).read_text().splitlines()]
     shipped = [tokens(line) for line in Path(load_network("alpha")).read_text().splitlines()]
     changed = [(a, b) for a, b in zip(ours, shipped) if a != b]
     assert len(ours) == len(shipped) and changed == [(["THREADS", "1"], ["THREADS", "4"])]
@@ -29,4 +29,4 @@ def test_alpha_equals_pystorms_alpha(pystorms_oracle):
     with Alpha() as env:
         ours = env(X).squeeze(-1).tolist()
         for x, value in zip(X, ours):
-            assert value == pytest.approx(pystorms_oracle("alpha", x, env.inp), rel=1e-9, abs=0.0)
+            assert value == pytest.approx(pystorms_oracle("alpha", x, env.run_inp), rel=1e-9, abs=0.0)

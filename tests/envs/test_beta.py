@@ -18,4 +18,4 @@ def test_beta_equals_pystorms_beta(pystorms_oracle):
     with Beta() as env:
         ours = env(X).squeeze(-1).tolist()
         for x, value in zip(X, ours):
-            assert value == pytest.approx(pystorms_oracle("beta", x, env.inp), rel=1e-9, abs=0.0)
+            assert value == pytest.approx(pystorms_oracle("beta", x, env.run_inp), rel=1e-9, abs=0.0)

@@ -104,6 +104,26 @@ def test_an_invalid_file_is_named_invalid_with_swmms_code(tmp_path, cut):
     assert info.value.code is not None and f"ERROR {info.value.code}" in str(info.value)
 
 
+def test_runs_use_one_swmm_thread_unless_told():
+    """alpha's file asks for THREADS 4: the runs use a private copy with 1 (the file itself
+    untouched), give the same values as the file's own setting, and threads=None keeps it."""
+    from stormbo.envs.inp import read_network
+
+    shipped = resolve_inp("pystorms:alpha")
+    before = Path(shipped).read_bytes()
+    assert read_network(shipped).threads == 4
+    objective = FlowExceedance("W1", 0.0) + FlowExceedance("I5", 6.0)
+    one = SWMMEnv("pystorms:alpha", ["Or1", "Or3"], objective, max_workers=0)
+    own = SWMMEnv("pystorms:alpha", ["Or1", "Or3"], objective, max_workers=0, threads=None)
+    assert one.inp == own.inp == own.run_inp == "pystorms:alpha"  # the user's file, as given
+    assert read_network(one.run_inp).threads == 1 and one.run_inp != shipped  # the runs' private copy
+    x = np.array([[0.3, 0.8]])
+    assert one.values(x)[0] == own.values(x)[0]
+    assert Path(shipped).read_bytes() == before
+    with pytest.raises(ValueError, match="threads must be a positive integer"):
+        SWMMEnv("pystorms:alpha", ["Or1"], objective, threads=0)
+
+
 def test_swmm_error_surfaces_with_code(tmp_path):
     text = Path(resolve_inp("pystorms:theta")).read_text()
     broken = tmp_path / "broken.inp"
