@@ -15,81 +15,35 @@ from typing import Any, Callable
 from stormbo.optim.base import Optimizer
 
 
-def _bo(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.bo import BayesianOptimization
+class LazyFactory:
+    r"""``factory(objective, budget, seed, **options)``: imports ``module`` only when called
+    and builds its class ``name`` (with ``fixed`` keyword arguments, e.g. a GA preset)."""
 
-    return BayesianOptimization(objective, budget, seed, **options)
+    def __init__(self, module: str, name: str, **fixed: Any):
+        self.module, self.name, self.fixed = module, name, fixed
 
+    def __call__(self, objective: Any, budget: int, seed: int, **options: Any) -> Optimizer:
+        from importlib import import_module
 
-def _ga(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.ga import GeneticAlgorithm
-
-    return GeneticAlgorithm(objective, budget, seed, preset="real", **options)
-
-
-def _ga_paper(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.ga import GeneticAlgorithm
-
-    return GeneticAlgorithm(objective, budget, seed, preset="paper", **options)
-
-
-def _random(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.random_search import RandomSearch
-
-    return RandomSearch(objective, budget, seed, **options)
-
-
-def _tpe(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.optuna_samplers import TPE
-
-    return TPE(objective, budget, seed, **options)
-
-
-def _optuna_gp(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.optuna_samplers import OptunaGP
-
-    return OptunaGP(objective, budget, seed, **options)
-
-
-def _cmaes(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.optuna_samplers import CMAES
-
-    return CMAES(objective, budget, seed, **options)
-
-
-def _ax(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.ax_peer import Ax
-
-    return Ax(objective, budget, seed, **options)
-
-
-def _hebo(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.hebo_peer import HEBO
-
-    return HEBO(objective, budget, seed, **options)
-
-
-def _smac(objective, budget: int, seed: int, **options) -> Optimizer:
-    from stormbo.optim.smac_peer import SMAC
-
-    return SMAC(objective, budget, seed, **options)
+        cls = getattr(import_module(self.module), self.name)
+        return cls(objective, budget, seed, **self.fixed, **options)
 
 
 Factory = Callable[..., Optimizer]
 
 #: name -> factory(objective, budget, seed, **options); the names of ``stormbo optimize --optimizer``.
 OPTIMIZERS: dict[str, Factory] = {
-    "bo": _bo,
-    "ga": _ga,
-    "ga-paper": _ga_paper,
-    "random": _random,
-    "tpe": _tpe,
+    "bo": LazyFactory("stormbo.optim.bo", "BayesianOptimization"),
+    "ga": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="real"),
+    "ga-paper": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="paper"),
+    "random": LazyFactory("stormbo.optim.random_search", "RandomSearch"),
+    "tpe": LazyFactory("stormbo.optim.optuna_samplers", "TPE"),
     # the peers (the `peers` extra): Optuna's GP sampler and CMA-ES, Ax, HEBO, SMAC3
-    "optuna-gp": _optuna_gp,
-    "cmaes": _cmaes,
-    "ax": _ax,
-    "hebo": _hebo,
-    "smac": _smac,
+    "optuna-gp": LazyFactory("stormbo.optim.optuna_samplers", "OptunaGP"),
+    "cmaes": LazyFactory("stormbo.optim.optuna_samplers", "CMAES"),
+    "ax": LazyFactory("stormbo.optim.ax_peer", "Ax"),
+    "hebo": LazyFactory("stormbo.optim.hebo_peer", "HEBO"),
+    "smac": LazyFactory("stormbo.optim.smac_peer", "SMAC"),
 }
 
 
