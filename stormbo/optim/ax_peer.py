@@ -13,6 +13,20 @@ from importlib.metadata import version
 from stormbo.optim.base import Evaluations, Objective, Optimizer
 
 
+def _import_ax_quietly() -> None:
+    """Import Ax without its INFO line at import ("Ax SQL storage initialized ..."): Ax sets
+    its loggers' levels while importing, so only a process-wide ``logging.disable`` for the
+    length of the import silences it; the previous setting is restored."""
+    previous = logging.root.manager.disable
+    logging.disable(logging.INFO)
+    try:
+        import ax  # noqa: F401
+    except ImportError:  # pragma: no cover - depends on the install
+        raise ImportError('the ax peer needs ax-platform: pip install -e ".[peers]"') from None
+    finally:
+        logging.disable(previous)
+
+
 class Ax(Optimizer):
     r"""Ax's ``Client`` with its default generation strategy, seeded (``random_seed``).
 
@@ -26,10 +40,7 @@ class Ax(Optimizer):
     name = "ax"
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs):
-        try:
-            import ax  # noqa: F401
-        except ImportError:  # pragma: no cover - depends on the install
-            raise ImportError('the ax peer needs ax-platform: pip install -e ".[peers]"') from None
+        _import_ax_quietly()
         super().__init__(objective, budget, seed, **kwargs)
 
     def _optimize(self, evaluations: Evaluations) -> dict:
