@@ -28,10 +28,11 @@ test-fast: setup
 bench: setup
 	$(PY) benchmarks/envs.py
 
-# docs/results.md: the full tables (gamma about 25 min, epsilon about 90 min on 2 cores)
+# docs/results.md: the full tables, every optimizer of the registry (finished runs are read back, so it resumes)
+ALL_OPTIMIZERS := bo,ga,ga-paper,random,tpe,optuna-gp,cmaes,ax,hebo,smac
 results: setup
 	mkdir -p results/gamma results/epsilon results/uq
-	$(VENV)/bin/stormbo compare gamma --optimizers bo,ga,ga-paper,random,tpe --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
-	$(VENV)/bin/stormbo compare epsilon --optimizers bo,ga,ga-paper,random,tpe --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
+	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
+	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
 	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
 	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from stormbo.benchmark import summarize
+from stormbo.optim import OPTIMIZERS
 
 PAPER = {  # Table 1 of the paper: mean and std of the best after 30 simulations, 30 seeds
     "gamma": {"bo": (1875.89, 961.12), "ga": (3070.28, 2063.03)},
@@ -50,9 +51,59 @@ def finished_runs(root: Path) -> tuple[pd.DataFrame, int]:
         history.insert(0, "optimizer", optimizer)
         frames.append(history)
     frame = pd.concat(frames, ignore_index=True)
-    order = {name: k for k, name in enumerate(["bo", "ga", "ga-paper", "random", "tpe"])}
+    order = {name: k for k, name in enumerate(OPTIMIZERS)}  # the registry's order: bo first
     frame = frame.sort_values(["optimizer", "seed", "evaluation"], key=lambda c: c.map(order) if c.name == "optimizer" else c)
     return frame.reset_index(drop=True), started
+
+
+def reach(evaluations: pd.DataFrame, factor: float = 2.0) -> tuple[pd.DataFrame, dict]:
+    r"""The tail and the speed of each optimizer against the best value known for the table.
+
+    The best known value is the lowest evaluation of any run of the table (its optimizer,
+    seed and evaluation are returned). For each optimizer: ``share``, the share of seeds
+    whose best after the budget is within ``factor`` times it, and ``to_reach``, the median
+    over seeds of the first evaluation at which the run's best is within it, a run that
+    never gets there counted as ``budget + 1`` (censored: ``censored`` says how many).
+    """
+    budget = int(evaluations["evaluation"].max())
+    at = evaluations.loc[evaluations["y"].idxmin()]
+    best = {"y": float(at["y"]), "optimizer": at["optimizer"], "seed": int(at["seed"]),
+            "evaluation": int(at["evaluation"])}
+    target = factor * best["y"]
+    rows = []
+    for optimizer, group in evaluations.groupby("optimizer", sort=False):
+        first = group[group["y"] <= target].groupby("seed")["evaluation"].min()
+        seeds = group["seed"].unique()
+        first = first.reindex(seeds, fill_value=budget + 1)
+        rows.append({"optimizer": optimizer, "runs": len(seeds), "share": float((first <= budget).mean()),
+                     "to_reach": float(np.median(first)), "censored": int((first > budget).sum())})
+    return pd.DataFrame(rows).set_index("optimizer"), best
+
+
+def versions(root: Path) -> dict[str, str]:
+    """The peer packages' versions recorded in the runs' ``result.json`` (``info``)."""
+    found = {}
+    for result in sorted((root / "runs").glob("*/result.json")):
+        info = json.loads(result.read_text()).get("info", {})
+        if "package" in info:
+            found.setdefault(info["package"], set()).add(info["version"])
+    return {package: ", ".join(sorted(v)) for package, v in found.items()}
+
+
+def reach_lines(evaluations: pd.DataFrame, factor: float = 2.0) -> list[str]:
+    table, best = reach(evaluations, factor)
+    budget = int(evaluations["evaluation"].max())
+    lines = [f"The tail and the speed: the best value known for this table is {best['y']:.2f} ({best['optimizer']} "
+             f"seed {best['seed']}, evaluation {best['evaluation']}, the lowest of all its runs). 'within {factor:g}x' "
+             f"is the share of seeds whose best after {budget} simulations is at most {factor:g}x that value; "
+             f"'simulations to reach' is the median over seeds of the first simulation that gets there "
+             f"(a run that never does counts as {budget + 1}, censored).", "",
+             f"| optimizer | within {factor:g}x | simulations to reach {factor:g}x (median) | runs that never reach |",
+             "|---|---:|---:|---:|"]
+    for name, r in table.iterrows():
+        to_reach = f"> {budget}" if r.to_reach > budget else f"{r.to_reach:g}"
+        lines.append(f"| {name} | {100 * r.share:.0f}% | {to_reach} | {int(r.censored)} of {int(r.runs)} |")
+    return lines + [""]
 
 
 def section(root: Path) -> str:
@@ -76,7 +127,12 @@ def section(root: Path) -> str:
         ref = f"{ref[0]:.2f} +- {ref[1]:.2f}" if ref else ""
         lines.append(f"| {name} | {r['mean']:.1f} | {r['std']:.1f} | {r['median']:.1f} | {r.q25:.1f} - {r.q75:.1f} "
                      f"| {vs} | {p} | {ref} |")
-    lines += ["", "What holds and what does not:", ""]
+    lines += [""] + reach_lines(evaluations)
+    peers = versions(root)
+    if peers:
+        lines += ["Peer versions (recorded in each run's `result.json`): "
+                  + ", ".join(f"{k} {v}" for k, v in peers.items()) + ".", ""]
+    lines += ["What holds and what does not:", ""]
     bo = summary.loc["bo"] if "bo" in summary.index else None
     for name, r in summary.iterrows():
         if bo is None or name == "bo":
@@ -171,7 +227,8 @@ def uq_section(root: Path) -> str:
 
 def main() -> None:
     roots = [Path(p) for p in sys.argv[1:]]
-    print("# Results: BO against GA, random search and TPE; uncertainty under a storm ensemble\n")
+    print("# Results: BO against GA, random search and the peers (TPE, Optuna's GP, CMA-ES, Ax, HEBO, SMAC); "
+          "uncertainty under a storm ensemble\n")
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "
           "`stormbo uq --out results/uq`, then "
           "`python benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md`). "
