@@ -18,8 +18,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 def plot_response(env: SWMMEnv, controlled: pd.DataFrame, uncontrolled: pd.DataFrame,
                   max_columns: int = 6) -> Figure:
-    r"""Basin depths (top row) and the objective's flows or loads (bottom row), controlled
+    r"""Basin depths (top row) and the objective's flows or loads (second row), controlled
     vs uncontrolled, thresholds dashed: the paper's Fig. 3 (gamma) and Fig. 5 (epsilon).
+    Under a policy (``target`` columns in ``controlled``), a third row: the settings it set
+    over time.
 
     Args:
         env: The ``SWMMEnv`` both frames come from.
@@ -32,8 +34,10 @@ def plot_response(env: SWMMEnv, controlled: pd.DataFrame, uncontrolled: pd.DataF
     """
     depths = [c for c in controlled.columns if c.startswith("depth ")][:max_columns]
     flows = [t for t in env.objective.terms if isinstance(t, (FlowExceedance, LoadingExceedance))][:max_columns]
-    ncols = max(len(depths), len(flows), 1)
-    fig, axes = plt.subplots(2, ncols, figsize=(3.2 * ncols, 5.6), squeeze=False, sharex=True)
+    targets = [c for c in controlled.columns if c.startswith("target ")][:max_columns]
+    ncols = max(len(depths), len(flows), len(targets), 1)
+    nrows = 3 if targets else 2
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 2.8 * nrows), squeeze=False, sharex=True)
     hours = {k: (f.index - f.index[0]).total_seconds() / 3600 for k, f in (("c", controlled), ("u", uncontrolled))}
     units = env.network.flow_units.lower()
     for ax, col in zip(axes[0], depths):
@@ -55,13 +59,20 @@ def plot_response(env: SWMMEnv, controlled: pd.DataFrame, uncontrolled: pd.DataF
         ax.plot(hours["c"], series["c"], color="C0", label="controlled")
         ax.axhline(term.threshold, color="C3", ls="--", lw=1, label="threshold")
         ax.set_xlabel("hours")
+    for ax, col in zip(axes[2] if targets else [], targets):
+        ax.step(hours["c"], controlled[col], where="post", color="C2")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_title(f"setting {col.split(' ', 1)[1]}")
+        ax.set_ylabel("setting")
+        ax.set_xlabel("hours")
     for row in axes:
         for ax in row:
             if not ax.has_data():
                 ax.set_visible(False)
     axes[1][0].legend(loc="upper right", fontsize=8)
     x = controlled.attrs.get("settings", {})
-    fig.suptitle(f"{env.name}: " + ", ".join(f"{c}={x[c]:.2f}" for c in env.controls if c in x))
+    held = ", ".join(f"{c}={x[c]:.2f}" for c in env.controls if c in x)
+    fig.suptitle(f"{env.name}: " + (held if held or getattr(env, "held", True) else env.policy.name))
     fig.tight_layout()
     return fig
 

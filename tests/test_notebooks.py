@@ -18,7 +18,7 @@ import pytest
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
-SLOW = {"03_epsilon.ipynb"}  # epsilon simulations: about 5 s each
+SLOW = {"03_epsilon.ipynb", "07_closed_loop_control.ipynb"}  # epsilon simulations: about 5 s each
 
 #: Lines of a stderr stream that are a Python warning (``file:line: SomethingWarning: ...``) or a
 #: logged warning (``... - WARNING - ...``).

@@ -1,9 +1,10 @@
 r"""Reading and editing ``.inp`` text, without the engine: every text access to a network.
 
 SWMM's input format is sections (``[OPTIONS]``, ``[TIMESERIES]``, ...) of whitespace-separated
-tokens, ``;`` starting a comment. This module reads the ids a network declares
-(:func:`read_network`) and writes edited copies (:func:`write_rain`: a rain gage reading a new
-series, the simulation's end moved; :func:`private_copy` with :func:`set_option` or
+tokens, ``;`` starting a comment. This module reads the ids a network declares and what in it
+would switch a link by itself, pump depths and ``[CONTROLS]`` rules (:func:`read_network`), and
+writes edited copies (:func:`write_rain`: a rain gage reading a new series, the simulation's
+end moved; :func:`private_copy` with :func:`set_option` or
 :func:`cap_column`, for scenarios whose shipped file needs a change); it never writes the
 file it reads. Pure Python.
 """
@@ -17,7 +18,7 @@ import re
 import shutil
 import tempfile
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -45,6 +46,11 @@ class Network:
         link_nodes: ``{link id: (from node, to node)}``.
         flow_units: ``FLOW_UNITS`` of ``[OPTIONS]`` (SWMM's default: CFS).
         threads: ``THREADS`` of ``[OPTIONS]`` (SWMM's default: 1).
+        pump_switches: ``{pump id: (startup depth, shutoff depth)}`` for the pumps of
+            ``[PUMPS]`` with a depth > 0: SWMM switches them itself (on above start-up,
+            off below shut-off), whatever setting they were given.
+        rules: ``{link id: [rule ids]}``: the ``[CONTROLS]`` rules whose actions
+            (``THEN`` / ``ELSE`` / their ``AND``) set the link's status or setting.
     """
 
     links: dict[str, str]
@@ -53,6 +59,17 @@ class Network:
     link_nodes: dict[str, tuple[str, str]]
     flow_units: str = "CFS"
     threads: int = 1
+    pump_switches: dict[str, tuple[float, float]] = field(default_factory=dict)
+    rules: dict[str, list[str]] = field(default_factory=dict)
+
+    def overrides(self, link: str) -> list[str]:
+        """What in the file would change ``link``'s setting during a run, in words
+        (e.g. ``"rule R1 of [CONTROLS]"``); empty when nothing would."""
+        found = [f"rule {rule} of [CONTROLS]" for rule in self.rules.get(link, [])]
+        if link in self.pump_switches:
+            on, off = self.pump_switches[link]
+            found.append(f"its start-up/shut-off depths {on:g}/{off:g} of [PUMPS]")
+        return found
 
     @property
     def length_units(self) -> str:
@@ -76,7 +93,8 @@ def read_network(inp: str | os.PathLike) -> Network:
     """
     links, nodes, pollutants, link_nodes = {}, {}, [], {}
     flow_units, threads = "CFS", 1
-    section = None
+    switches, rules = {}, {}
+    section, rule, acting = None, None, False
     with open(inp, errors="replace") as f:
         for raw in f:
             line = raw.split(";", 1)[0].strip()
@@ -90,6 +108,12 @@ def read_network(inp: str | os.PathLike) -> Network:
                 links[words[0]] = _LINK_SECTIONS[section]
                 if len(words) >= 3:
                     link_nodes[words[0]] = (words[1], words[2])
+                if section == "PUMPS":
+                    depths = tuple(_number(w) for w in (words[5:7] + ["0", "0"])[:2])
+                    if any(d > 0.0 for d in depths):
+                        switches[words[0]] = depths
+            elif section == "CONTROLS":
+                rule, acting = _rule_line(words, rule, acting, rules)
             elif section in _NODE_SECTIONS:
                 nodes[words[0]] = _NODE_SECTIONS[section]
             elif section == "POLLUTANTS":
@@ -98,7 +122,37 @@ def read_network(inp: str | os.PathLike) -> Network:
                 flow_units = words[1].upper()
             elif section == "OPTIONS" and words[0].upper() == "THREADS" and len(words) > 1:
                 threads = int(float(words[1])) if words[1].replace(".", "", 1).isdigit() else 1
-    return Network(links, nodes, pollutants, link_nodes, flow_units, threads)
+    return Network(links, nodes, pollutants, link_nodes, flow_units, threads, switches, rules)
+
+
+_ACTION_OBJECTS = ("PUMP", "ORIFICE", "WEIR", "OUTLET", "CONDUIT")
+
+
+def _rule_line(words: list[str], rule: str | None, acting: bool, rules: dict) -> tuple[str | None, bool]:
+    """Follow one line of ``[CONTROLS]``: ``RULE id`` starts a rule, ``IF`` its conditions,
+    ``THEN`` / ``ELSE`` its actions (an ``AND`` continues whichever came last); an action on
+    a link is recorded in ``rules``. Returns the current rule and whether in actions."""
+    key = words[0].upper()
+    if key == "RULE":
+        return (words[1] if len(words) > 1 else ""), False
+    if key in ("IF", "PRIORITY", "VARIABLE", "EXPRESSION"):
+        return rule, False
+    if key in ("THEN", "ELSE"):
+        acting = True
+    elif key not in ("AND", "OR"):
+        return rule, acting
+    if acting and rule is not None and len(words) >= 3 and words[1].upper() in _ACTION_OBJECTS:
+        named = rules.setdefault(words[2], [])
+        if rule not in named:
+            named.append(rule)
+    return rule, acting
+
+
+def _number(word: str) -> float:
+    try:
+        return float(word)
+    except ValueError:
+        return 0.0
 
 
 def tokens(line: str) -> list[str]:

@@ -19,6 +19,10 @@ objective, one ``[[objective]]`` table per term (``term`` names a public term of
     node = "J3"
     weight = 1e3
 
+    [policy]                          # optional: a controller tuned instead of held settings
+    name = "constant-flow"            # a name of stormbo.control.POLICIES
+    heads = [0.5, 5.0]                # its options (keyword arguments)
+
 Everything is checked before any simulation, against the ``.inp`` itself (ids of links,
 nodes and pollutants); the first problem found is a :class:`ProblemError` that names the file,
 the table (``objective[2]``: the second ``[[objective]]`` table, counted from 1) and the key.
@@ -29,6 +33,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
+import re
 import tomllib
 import typing
 from pathlib import Path
@@ -38,7 +43,8 @@ from stormbo.envs import objectives
 from stormbo.envs.inp import Network, read_network
 from stormbo.envs.objectives import Term
 from stormbo.envs.simulation import SimulationError, resolve_inp
-from stormbo.envs.swmm import SWMMEnv, _check_reading, _check_settable
+from stormbo.envs.checks import check_reading, check_settable
+from stormbo.envs.swmm import SWMMEnv
 
 __all__ = ["ProblemError", "load_problem", "problem_terms"]
 
@@ -49,6 +55,7 @@ KEYS = {
     "objective": (True, "[[objective]] tables"),
     "fixed": (False, "a table {link id = setting}"),
     "name": (False, "a name for tables and plots"),
+    "policy": (False, "a [policy] table: name = a policy of stormbo.control.POLICIES, then its options"),
 }
 _SCALARS = {str: "a string", float: "a number", int: "an integer", bool: "true or false"}
 
@@ -99,7 +106,8 @@ def load_problem(path: str | os.PathLike, **options: Any) -> SWMMEnv:
             overrides the file's.
 
     Returns:
-        The :class:`SWMMEnv`, ``d = len(controls)``.
+        The :class:`SWMMEnv`, ``d = len(controls)`` (with a ``[policy]`` table: the
+        policy's ``n_params``).
 
     Raises:
         ProblemError: unreadable TOML, a missing or unknown key, a value of the wrong type,
@@ -133,6 +141,9 @@ def load_problem(path: str | os.PathLike, **options: Any) -> SWMMEnv:
     name = data.get("name", path.stem)
     if not isinstance(name, str):
         raise ProblemError(path, f"expected a string, got {name!r}", key="name")
+    if "policy" in data:
+        policy = _policy(path, data["policy"], inp, controls)
+        return SWMMEnv(inp, objective, policy=policy, fixed=fixed or None, **{"name": name, **options})
     return SWMMEnv(inp, controls, objective, fixed=fixed or None, **{"name": name, **options})
 
 
@@ -161,7 +172,7 @@ def _controls(path: Path, controls: Any, network: Network, where: str) -> list[s
         raise ProblemError(path, f"repeated links: {controls}", key="controls")
     for link in controls:
         try:
-            _check_settable(network, link, where)
+            check_settable(network, link, where)
         except ValueError as exc:
             raise ProblemError(path, str(exc), key="controls") from None
     return controls
@@ -172,7 +183,7 @@ def _fixed(path: Path, fixed: Any, network: Network, where: str, controls: list[
         raise ProblemError(path, f"expected a table {{link id = setting}}, got {fixed!r}", key="fixed")
     for link, setting in fixed.items():
         try:
-            _check_settable(network, link, where)
+            check_settable(network, link, where)
         except ValueError as exc:
             raise ProblemError(path, str(exc), table="fixed", key=link) from None
         if link in controls:
@@ -180,6 +191,24 @@ def _fixed(path: Path, fixed: Any, network: Network, where: str, controls: list[
         if not _is(setting, float) or not math.isfinite(setting) or setting < 0.0:
             raise ProblemError(path, f"expected a finite setting >= 0, got {setting!r}", table="fixed", key=link)
     return {link: float(setting) for link, setting in fixed.items()}
+
+
+def _policy(path: Path, spec: Any, inp: str, controls: list[str]):
+    from stormbo.control.registry import POLICIES, make_policy  # lazy: stormbo.control imports stormbo.envs
+
+    if not isinstance(spec, dict):
+        raise ProblemError(path, f"expected a [policy] table, got {spec!r}", key="policy")
+    if "name" not in spec:
+        raise ProblemError(path, f"missing: the policy's name, one of {', '.join(POLICIES)}", "policy", "name")
+    name = spec["name"]
+    if name not in POLICIES:
+        raise ProblemError(path, f"unknown policy {name!r}; one of {', '.join(POLICIES)}", "policy", "name")
+    options = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items() if k != "name"}
+    try:
+        return make_policy(name, inp, controls, **options)
+    except (TypeError, ValueError) as exc:
+        unknown = re.search(r"unknown option '([^']*)'", str(exc))
+        raise ProblemError(path, str(exc), "policy", unknown.group(1) if unknown else None) from None
 
 
 def _term(path: Path, table: str, spec: dict, network: Network, where: str) -> Term:
@@ -210,7 +239,7 @@ def _term(path: Path, table: str, spec: dict, network: Network, where: str) -> T
     try:
         term = cls(**kwargs)
         for reading in term.readings + term.final_readings:
-            _check_reading(network, reading, where)
+            check_reading(network, reading, where)
     except (TypeError, ValueError) as exc:
         raise ProblemError(path, str(exc), table) from None
     return term

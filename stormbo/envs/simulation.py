@@ -1,4 +1,5 @@
-r"""The simulation side: one SWMM run, settings held from the first step, per-step reads.
+r"""The simulation side: one SWMM run, settings held from the first step (or set by a
+policy at every control step: :mod:`stormbo.envs.closed_loop`), per-step reads.
 
 This module runs in worker processes and imports numpy and ``swmm.toolkit`` only (never
 torch), so workers start small and fast. It calls the engine through
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import datetime
 import importlib.util
+import math
 import os
 import re
 import tempfile
@@ -25,7 +27,7 @@ import time
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from swmm.toolkit import shared_enum, solver
@@ -50,6 +52,8 @@ _RESULT = {
 QUANTITIES = {kind: sorted(q for k, q in _RESULT if k == kind) for kind in ("link", "node")}
 QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant"])
 QUANTITIES["system"] = ["clock"]  # seconds since the start (objectives.CLOCK), read only if asked
+#: The keys of ``Result.continuity``: SWMM's three continuity errors, in ``swmm_get_mass_balance``'s order.
+CONTINUITY = ("runoff", "flow routing", "quality")
 
 
 class SimulationError(RuntimeError):
@@ -73,6 +77,11 @@ class SimulationError(RuntimeError):
         return (type(self), (self.args[0], self.code, self.messages, self.settings))
 
 
+class PolicyError(SimulationError):
+    r"""A policy failed during a run: it raised, or returned a setting that is NaN, outside
+    [0, 1] or of the wrong length. The message names the policy, the link and the time."""
+
+
 @dataclass(frozen=True)
 class Task:
     r"""Everything a worker needs for one run: plain, picklable data.
@@ -84,8 +93,14 @@ class Task:
         objective: The objective to evaluate, or None.
         record: Extra per-step readings to return (e.g. basin depths), with the time.
         reapply: Set the settings again before every step (pystorms' loop), so that
-            SWMM's own switching (pump start-up/shut-off depths, ``[CONTROLS]`` rules)
-            lasts one step at most.
+            SWMM's switching of a pump at its start-up/shut-off depths lasts one step at
+            most (a ``[CONTROLS]`` rule still wins at every step its condition holds: SWMM
+            applies rules inside the step, after the setting).
+        report: Also return SWMM's warnings (read from its report file after the run).
+        policy: A :class:`stormbo.control.Policy` setting its links during the run, or
+            None (the settings are held). Each run uses a fresh copy of it.
+        params: The policy's decision (``n_params`` values in [0, 1]).
+        control_step: Seconds between the policy's control steps.
     """
 
     inp: str
@@ -93,6 +108,10 @@ class Task:
     objective: Objective | None = None
     record: tuple[Reading, ...] = ()
     reapply: bool = False
+    report: bool = False
+    policy: Any = None
+    params: tuple[float, ...] = ()
+    control_step: float = 900.0
 
 
 @dataclass
@@ -104,8 +123,14 @@ class Result:
         steps: Number of ``swmm_step`` calls, the last (which returns 0) included.
         seconds: Wall time of the run inside the worker.
         series: ``{reading: n_steps array}`` for the recorded readings, plus the elapsed
-            time in days under the key ``"elapsed"`` (only when ``Task.record`` is set).
+            time in days under the key ``"elapsed"`` and, under a policy, the settings it
+            asked for during each step under ``"target LINK"`` (only when ``Task.record``
+            is set).
         start: Simulation start as ``[Y, M, D, h, m, s]`` (only when recording).
+        continuity: SWMM's continuity errors of the run in percent, ``{"runoff": ...,
+            "flow routing": ..., "quality": ...}`` (the report's "Continuity Error (%)";
+            single precision, as the engine returns them).
+        warnings: SWMM's warning lines of the run (only when ``Task.report`` is set).
     """
 
     value: float | None
@@ -113,42 +138,40 @@ class Result:
     seconds: float
     series: dict = field(default_factory=dict)
     start: list | None = None
+    continuity: dict = field(default_factory=dict)
+    warnings: list | None = None
+
+    @property
+    def flow_routing_error(self) -> float:
+        """The flow-routing continuity error in percent (NaN if unknown)."""
+        return float(self.continuity.get("flow routing", math.nan))
 
 
 def run(task: Task) -> Result:
     r"""Run one simulation and evaluate its objective (and recordings).
 
-    Flooding readings are deferred: a node whose SWMM statistics show no overflow over
-    the whole run has a zero overflow rate at every step, so its per-step series is all
-    zeros and is not read. When a deferred node did flood, the (deterministic) run is
-    repeated with that node read at every step, so the value is exact either way.
+    Every reading, flooding included, is read after every routing step of the one run
+    (``benchmarks/flooding.py``: re-running the simulation when a node flooded, to skip
+    the flooding reads otherwise, cost more than the reads on the scenarios).
     """
     t0 = time.perf_counter()
     objective = task.objective
     step_reads = list(objective.readings) if objective is not None else []
     final_reads = list(objective.final_readings) if objective is not None else []
     record = list(task.record)
-    deferred = [] if record else [r for r in step_reads if r.quantity == "flooding"]
-    eager = list(dict.fromkeys([r for r in step_reads if r not in deferred] + record))
+    reads = list(dict.fromkeys(step_reads + record))
     with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
-        series, final, flooded, steps, elapsed, start = _simulate(
-            task, eager, final_reads, deferred, tmp, with_time=bool(record)
+        series, final, steps, elapsed, start, continuity, warnings = _simulate(
+            task, reads, final_reads, tmp, with_time=bool(record)
         )
-        if flooded:
-            again = eager + flooded
-            series, final, _, steps, elapsed, start = _simulate(
-                task, again, final_reads, [], tmp, with_time=bool(record)
-            )
-    zeros = np.zeros(0)
-    for r in deferred:
-        series.setdefault(r, zeros)
     value = None
     if objective is not None:
         value = objective.value({**series, **{r: np.array([v]) for r, v in final.items()}})
     out = {r: series[r] for r in record}
     if record:
+        out.update({k: v for k, v in series.items() if isinstance(k, str)})  # a policy's "target LINK"
         out["elapsed"] = elapsed
-    return Result(value, steps, time.perf_counter() - t0, out, start)
+    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings)
 
 
 def resolve_inp(inp: str) -> str:
@@ -162,7 +185,7 @@ def resolve_inp(inp: str) -> str:
     return inp
 
 
-def _simulate(task, reads, final_reads, deferred, tmp, with_time):
+def _simulate(task, reads, final_reads, tmp, with_time):
     rpt, out = os.path.join(tmp, "run.rpt"), os.path.join(tmp, "run.out")
     opened = False
     try:
@@ -177,7 +200,13 @@ def _simulate(task, reads, final_reads, deferred, tmp, with_time):
         pairs = list(zip(appends, getters))
         times = array("d")
         step = _swmm.swmm_step
-        if task.reapply:
+        control = None
+        if task.policy is not None:
+            from stormbo.envs.closed_loop import Control  # only runs under a policy import it
+
+            control = Control(task, with_time)
+            step = control.wrap(step)
+        elif task.reapply:
             step = _reapplying(step, task.settings)
         steps = 0
         while True:
@@ -190,19 +219,24 @@ def _simulate(task, reads, final_reads, deferred, tmp, with_time):
             if t <= 0.0:
                 break
         final = {r: _getter(r)() for r in final_reads}
-        flooded = [r for r in deferred if _swmm.node_get_stats(_index(_NODE, r.id)).maxOverflow > 0.0]
         start = list(_swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value)) if with_time else None
         _swmm.swmm_end()
+        continuity = dict(zip(CONTINUITY, _swmm.swmm_get_mass_balance()))  # computed by swmm_end
     except Exception as exc:
         _close_quietly()  # flushes the report, which holds SWMM's error lines
         opened = False
+        if isinstance(exc, PolicyError):
+            raise
         raise _swmm_error(exc, rpt, task.settings) from None
     finally:
         if opened:
             _swmm.swmm_close()
+    warnings = _warnings(rpt) if task.report else None
     series = {r: np.frombuffer(b, dtype=np.float64) for r, b in zip(reads, buffers)}
+    if control is not None and with_time:
+        series.update(control.targets(steps))
     elapsed = np.frombuffer(times, dtype=np.float64)
-    return series, final, flooded, steps, elapsed, start
+    return series, final, steps, elapsed, start, continuity, warnings
 
 
 def _index(kind: int, name: str) -> int:
@@ -269,6 +303,15 @@ def _close_quietly():
 
 
 _ERROR_LINE = re.compile(r"ERROR\s+(\d+):?\s*(.*)")
+_WARNING_LINE = re.compile(r"^\s*(WARNING\s+\d+:.*?)\s*$")
+
+
+def _warnings(rpt: str) -> list[str]:
+    """SWMM's ``WARNING nn: ...`` lines of a report file, in order."""
+    if not os.path.exists(rpt):
+        return []
+    with open(rpt, errors="replace") as f:
+        return [m.group(1) for m in map(_WARNING_LINE.match, f) if m]
 
 
 def _swmm_error(exc: Exception, rpt: str, settings) -> SimulationError:

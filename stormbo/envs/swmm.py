@@ -2,7 +2,10 @@ r"""``SWMMEnv``: a SWMM network as a black-box function ``f(X) -> performance``.
 
 A decision is one setting in [0, 1] per controlled link (orifice, weir, pump or outlet),
 applied once after ``swmm_start``, before the first routing step, and held for the whole
-run: the paper's control strategy, set before the storm. Lower performance is better.
+run: the paper's control strategy, set before the storm (set again before every step where
+SWMM would switch the link itself: see ``overridden``). Lower performance is better.
+With a ``policy`` (:mod:`stormbo.control`) the decision is instead the parameters of a
+rule that sets the links during the run from what it observes (closed-loop control).
 
 Simulations run in worker processes (one simulation at a time per process: SWMM has
 global state), by default on a pool the env owns; any ``concurrent.futures.Executor``
@@ -11,26 +14,29 @@ global state), by default on a pool the env owns; any ``concurrent.futures.Execu
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import sys
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from stormbo.envs.checks import check_fixed, check_overridden, check_policy, check_reading, check_settable
 from stormbo.envs.inp import private_copy, read_network, set_option
+from stormbo.envs.pool import INLINE, broken, exit_with_parent
 from stormbo.envs.objectives import Objective, Reading
-from stormbo.envs.simulation import QUANTITIES, Result, SimulationError, Task, check_inp, resolve_inp, run
+from stormbo.envs.simulation import Result, SimulationError, Task, check_inp, resolve_inp, run
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
     import torch
 
-_SETTABLE = ("orifice", "weir", "pump", "outlet")
+    from stormbo.control.base import Policy
 
 #: ``callback(row, value, seconds)``, called as each simulation of a batch finishes.
 Callback = Callable[[int, float, float], None]
@@ -50,8 +56,11 @@ class SWMMEnv:
         inp: Path of the ``.inp`` file (read, never written), or ``"pystorms:NAME"`` for a
             network shipped with pystorms.
         controls: Ids of the controlled links (orifices, weirs, pumps, outlets); the
-            decision has one setting in [0, 1] for each, in this order.
+            decision has one setting in [0, 1] for each, in this order, held for the whole
+            run: ``policy=Static(controls)``. Give ``controls`` or ``policy``, not both.
         objective: A sum of terms from :mod:`stormbo.envs.objectives`; lower is better.
+            ``SWMMEnv(inp, objective, policy=...)`` also works (the second argument is
+            then the objective).
         fixed: ``{link id: setting}`` held for other links (e.g. valves left fully open).
         record: Extra readings that :meth:`simulate` returns (default: the depth of the
             node upstream of each controlled link, i.e. the basins).
@@ -65,19 +74,63 @@ class SWMMEnv:
             with 1, the same values); ``None`` keeps the file's own. When it
             differs from the file's, the runs use a private copy with ``THREADS`` set
             (``self.inp`` stays the file you gave, ``self.run_inp`` is the copy).
+        policy: A :class:`stormbo.control.Policy` that sets its links during the run
+            from what it observes; the decision is its ``n_params`` parameters in [0, 1]
+            (``env.dim``). It acts once after ``swmm_start``, before the first routing
+            step (``t = 0``, the initial state), then after each routing step at which
+            SWMM's clock (whole seconds since the start, as ``objectives.CLOCK`` reads it)
+            first reaches or passes the next multiple of ``control_step``, on the state
+            read after that step; its settings take effect from the next routing step.
+            A NaN or a setting outside [0, 1] is a ``PolicyError`` naming the policy,
+            the link and the time. ``fixed`` links are held as with ``controls``.
+        control_step: Seconds between control steps (default: the policy's own
+            ``control_step``, else 900 s). Ignored by ``Static``.
+        overridden: What to do with a controlled or fixed link that SWMM would switch by
+            itself during the run (``Network.overrides``). ``None`` (default): hold a
+            pump's decision against its start-up/shut-off depths by setting it again
+            before every routing step (pystorms' loop; SWMM's switch then lasts one step at
+            most), and refuse a link that a ``[CONTROLS]`` rule sets, with an error naming
+            the link and the rule (SWMM applies rules inside each step, after the setting,
+            so a rule wins at every step its condition holds: re-applying cannot hold
+            against it). ``"hold"``: re-apply against rules too (the decision then holds
+            at the steps where no rule acts on the link). ``"refuse"``: refuse both.
+        continuity_threshold: A run whose flow-routing continuity error exceeds this many
+            percent (in absolute value; default 10) is flagged (:meth:`report`,
+            :meth:`simulate`'s ``attrs``, the optimizers' history).
     """
 
     def __init__(
         self,
         inp: str | os.PathLike,
-        controls: Sequence[str],
-        objective: Objective,
+        controls: Sequence[str] | None = None,
+        objective: Objective | None = None,
         fixed: dict[str, float] | None = None,
         record: Sequence[Reading] | None = None,
         name: str | None = None,
         max_workers: int | None = None,
         threads: int | None = 1,
+        policy: Policy | None = None,
+        control_step: float | None = None,
+        overridden: str | None = None,
+        continuity_threshold: float = 10.0,
     ):
+        from stormbo.control.base import Policy, Static  # lazy: stormbo.control may import stormbo.envs
+
+        if isinstance(controls, Objective) and objective is None:  # SWMMEnv(inp, objective, policy=...)
+            controls, objective = None, controls
+        if policy is None:
+            if controls is None:
+                raise ValueError("give controls (links whose settings are held) or a policy (stormbo.control)")
+            policy = Static(controls)
+        elif controls is not None:
+            raise ValueError("give controls or a policy, not both (controls=[...] means policy=Static(controls))")
+        if not isinstance(policy, Policy):
+            raise TypeError(f"policy must be a stormbo.control.Policy, got {type(policy).__name__}")
+        self.policy = policy
+        #: The settings are held from the first step (``Static``): run exactly as without policies.
+        self.held = isinstance(policy, Static)
+        controls = policy.controls
+        self.control_step = check_policy(policy, control_step, self.held)
         self.inp = str(inp)
         path = Path(resolve_inp(self.inp))
         if not path.is_file():
@@ -106,16 +159,21 @@ class SWMMEnv:
         self.record = tuple(dict.fromkeys(list(objective.readings) + list(record)))
         try:
             for link in self.controls + tuple(self.fixed):
-                _check_settable(network, link, path.name)
-            for reading in self.record + objective.final_readings:
-                _check_reading(network, reading, path.name)
+                check_settable(network, link, path.name)
+            for reading in self.record + objective.final_readings + tuple(Reading(*o) for o in policy.observe):
+                check_reading(network, reading, path.name)
         except ValueError:
             check_inp(path)  # an unknown id in an invalid file: say the file is invalid (SWMM's words)
             raise
         for link, setting in self.fixed.items():
             if link in self.controls:
                 raise ValueError(f"link {link!r} is both controlled and fixed")
-            _check_fixed(network, link, setting)
+            check_fixed(network, link, setting)
+        #: Whether the settings are set again before every routing step (SWMM would switch a link itself).
+        self.reapply = check_overridden(network, self.controls + tuple(self.fixed), overridden, path.name)
+        if not (isinstance(continuity_threshold, (int, float)) and continuity_threshold >= 0.0):
+            raise ValueError(f"continuity_threshold must be a percentage >= 0, got {continuity_threshold!r}")
+        self.continuity_threshold = float(continuity_threshold)
         self.name = name or path.stem
         if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 0):
             raise ValueError(f"max_workers must be a non-negative integer, got {max_workers!r}")
@@ -126,8 +184,9 @@ class SWMMEnv:
 
     @property
     def dim(self) -> int:
-        """Number of controlled links ``d``."""
-        return len(self.controls)
+        """Width ``d`` of a decision: the policy's ``n_params`` (the number of controlled
+        links for ``controls=[...]``)."""
+        return self.policy.n_params
 
     @property
     def bounds(self) -> torch.Tensor:
@@ -173,11 +232,20 @@ class SWMMEnv:
         return torch.tensor(values, dtype=torch.double).reshape(-1, 1)
 
     def values(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None,
-               callback: Callback | None = None) -> np.ndarray:
-        """Like :meth:`evaluate`, as an ``n`` numpy array (no torch needed)."""
+               callback: Callback | None = None,
+               result_callback: Callable[[int, Result], None] | None = None) -> np.ndarray:
+        """Like :meth:`evaluate`, as an ``n`` numpy array (no torch needed).
+        ``result_callback(i, result)``, if given, receives each row's whole
+        :class:`~stormbo.envs.simulation.Result` (its continuity errors too) as it finishes."""
         x = self.check(X)
-        report = None if callback is None else (lambda i, r: callback(i, r.value, r.seconds))
-        results = self._run([self._task(row) for row in x], executor, report)
+        def report(i: int, r: Result) -> None:
+            if callback is not None:
+                callback(i, r.value, r.seconds)
+            if result_callback is not None:
+                result_callback(i, r)
+
+        both = callback is None and result_callback is None
+        results = self._run([self._task(row) for row in x], executor, None if both else report)
         return np.array([r.value for r in results], dtype=np.float64)
 
     def check(self, X: ArrayLike | torch.Tensor) -> np.ndarray:
@@ -192,6 +260,9 @@ class SWMMEnv:
         if x.ndim != 2:
             raise ValueError(f"X must be n x d or d, got an array of shape {tuple(x.shape)}")
         if x.shape[1] != self.dim:
+            if not self.held:
+                raise ValueError(f"X has {x.shape[1]} columns but the policy {self.policy.name} of {self.name} "
+                                 f"has {self.dim} parameters")
             raise ValueError(
                 f"X has {x.shape[1]} columns but {self.name} has {self.dim} controls {list(self.controls)}"
             )
@@ -202,9 +273,8 @@ class SWMMEnv:
         outside = (x < 0.0) | (x > 1.0)
         if outside.any():
             i, j = (int(v) for v in np.argwhere(outside)[0])
-            raise ValueError(
-                f"X[{i}, {j}] = {float(x[i, j])!r} is outside the bounds [0, 1] of control {self.controls[j]!r}"
-            )
+            what = f"control {self.controls[j]!r}" if self.held else f"parameter {j} of the policy {self.policy.name}"
+            raise ValueError(f"X[{i}, {j}] = {float(x[i, j])!r} is outside the bounds [0, 1] of {what}")
         return x
 
     # --- one decision in detail -------------------------------------------------------------
@@ -213,30 +283,62 @@ class SWMMEnv:
         r"""The time series of one decision, for plots.
 
         Args:
-            x: ``d`` settings (default None: the uncontrolled network, controls left at
-                the ``.inp``'s own settings).
+            x: ``d`` settings, or the policy's ``d`` parameters (default None: the
+                uncontrolled network, controls left at the ``.inp``'s own settings).
 
         Returns:
             A DataFrame indexed by simulation time (one row per routing step), one column
-            per reading (``"flow O1"``, ``"depth 1"``, ...); ``df.attrs`` holds
-            ``performance``, ``steps`` and ``settings``.
+            per reading (``"flow O1"``, ``"depth 1"``, ...) and, under a policy other
+            than ``Static``, one per controlled link (``"target O1"``: the setting the
+            policy asked for during that step); ``df.attrs`` holds ``performance``,
+            ``steps``, ``settings`` (the held ones), ``continuity`` (SWMM's continuity
+            errors in percent, as in :meth:`report`) and ``flagged`` (the flow-routing
+            error exceeds ``continuity_threshold``).
         """
         import pandas as pd
 
-        settings = dict(self.fixed)
+        task = Task(self.run_inp, dict(self.fixed), self.objective)
         if x is not None:
-            settings.update(zip(self.controls, self.check(x)[0].tolist()))
-        (result,) = self._run([Task(self.run_inp, settings, self.objective, self.record)], None)
+            task = self._task(self.check(x)[0])
+        settings = task.settings
+        (result,) = self._run([dataclasses.replace(task, record=self.record)], None)
         elapsed = result.series.pop("elapsed")
         # The last swmm_step routes nothing (it returns 0): its readings repeat the state
         # of the step before, so the objective counts them but the time series does not.
         keep = slice(0, max(len(elapsed) - 1, 1))
         start = pd.Timestamp(*result.start)
         index = start + pd.to_timedelta(np.round(elapsed[keep] * 86_400_000.0), unit="ms")
-        frame = pd.DataFrame({r.label: v[keep] for r, v in result.series.items()}, index=index)
+        frame = pd.DataFrame({getattr(r, "label", r): v[keep] for r, v in result.series.items()}, index=index)
         frame.index.name = "time"
-        frame.attrs.update(performance=result.value, steps=result.steps, settings=settings)
+        frame.attrs.update(performance=result.value, steps=result.steps, settings=settings,
+                           continuity=result.continuity, flagged=self.flagged(result.flow_routing_error))
         return frame
+
+    def report(self, x: ArrayLike | None = None) -> dict:
+        r"""What SWMM's report says of one run: its continuity errors and its warnings.
+
+        Args:
+            x: ``d`` settings, or the policy's ``d`` parameters (default None: the
+                uncontrolled network).
+
+        Returns:
+            Plain data: ``performance``; ``continuity``, SWMM's continuity errors in
+            percent ``{"runoff", "flow routing", "quality"}`` (the report's "Continuity
+            Error (%)" lines, from the engine in single precision); ``flagged``, whether
+            ``|flow routing|`` exceeds ``threshold`` (``continuity_threshold``, percent);
+            ``warnings``, SWMM's ``WARNING nn: ...`` lines, e.g.
+            ``["WARNING 04: minimum elevation drop used for Conduit C33"]``.
+        """
+        task = Task(self.run_inp, dict(self.fixed), self.objective) if x is None else self._task(self.check(x)[0])
+        (result,) = self._run([dataclasses.replace(task, report=True)], None)
+        return {"performance": result.value, "continuity": dict(result.continuity),
+                "flagged": self.flagged(result.flow_routing_error), "threshold": self.continuity_threshold,
+                "warnings": list(result.warnings)}
+
+    def flagged(self, flow_routing_error: float) -> bool:
+        """Whether a run's flow-routing continuity error (percent) exceeds ``continuity_threshold``
+        in absolute value (NaN, unknown, is not flagged)."""
+        return bool(abs(flow_routing_error) > self.continuity_threshold)
 
     def summary(self, x: ArrayLike | None = None) -> pd.Series:
         r"""Peaks, volumes above the thresholds and flooded volumes of one decision.
@@ -261,12 +363,17 @@ class SWMMEnv:
 
     def _task(self, row: np.ndarray) -> Task:
         settings = dict(self.fixed)
+        if not self.held:
+            return Task(self.run_inp, settings, self.objective, policy=self.policy, params=tuple(row.tolist()),
+                        control_step=self.control_step)
         settings.update(zip(self.controls, row.tolist()))
         return Task(self.run_inp, settings, self.objective)
 
     def _run(self, tasks: list[Task], executor: Executor | None, callback=None) -> list[Result]:
         if not tasks:
             return []
+        if self.reapply:  # hold the decision against SWMM's own switching (see ``overridden``)
+            tasks = [dataclasses.replace(t, reapply=True) for t in tasks]
         own = executor is None
         pool = self._own_pool() if own else executor
         futures = {pool.submit(run, task): i for i, task in enumerate(tasks)}
@@ -301,12 +408,13 @@ class SWMMEnv:
 
     def _own_pool(self) -> Executor:
         if self.max_workers == 0:
-            return _INLINE
-        if self._pool is None or _broken(self._pool):
+            return INLINE
+        if self._pool is None or broken(self._pool):
             self._discard_pool()
             # spawn: workers never inherit the parent's torch threads or SWMM state.
             self._pool = ProcessPoolExecutor(
-                max_workers=self.max_workers, mp_context=multiprocessing.get_context("spawn")
+                max_workers=self.max_workers, mp_context=multiprocessing.get_context("spawn"),
+                initializer=exit_with_parent, initargs=(os.getpid(),),
             )
         return self._pool
 
@@ -333,26 +441,9 @@ class SWMMEnv:
         return state
 
     def __repr__(self) -> str:
+        if not self.held:
+            return f"{type(self).__name__}(name={self.name!r}, policy={self.policy!r})"
         return f"{type(self).__name__}(name={self.name!r}, controls={list(self.controls)})"
-
-
-class InlineExecutor(Executor):
-    """Runs each task at once in this process (``SWMMEnv(max_workers=0)``)."""
-
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
-        future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # the caller sees it through the future, as with a pool
-            future.set_exception(exc)
-        return future
-
-
-_INLINE = InlineExecutor()
-
-
-def _broken(pool) -> bool:
-    return pool is not None and getattr(pool, "_broken", False)
 
 
 def _as_array(X) -> np.ndarray:
@@ -363,38 +454,3 @@ def _as_array(X) -> np.ndarray:
         return np.asarray(X, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"X must be numeric, n x d or d: {exc}") from None
-
-
-def _check_fixed(network, link: str, setting: float) -> None:
-    """A held setting SWMM takes as it is: an orifice's or weir's opening in [0, 1], a
-    pump's or outlet's setting (a speed or rating-curve factor) finite and >= 0."""
-    kind = network.links[link]
-    if kind in ("orifice", "weir"):
-        if not 0.0 <= setting <= 1.0:  # also refuses NaN
-            raise ValueError(f"fixed setting of {kind} {link!r} must be an opening in [0, 1], got {setting}")
-    elif not (np.isfinite(setting) and setting >= 0.0):
-        raise ValueError(f"fixed setting of {kind} {link!r} must be finite and >= 0, got {setting}")
-
-
-def _check_settable(network, link: str, where: str):
-    kind = network.links.get(link)
-    if kind is None:
-        raise ValueError(f"unknown link {link!r}: not in {where}")
-    if kind not in _SETTABLE:
-        raise ValueError(f"link {link!r} is a {kind}: only orifices, weirs, pumps and outlets take a setting")
-
-
-def _check_reading(network, reading: Reading, where: str):
-    if reading.kind == "system" and reading.id == "" and reading.quantity in QUANTITIES["system"]:
-        return  # the simulation clock (objectives.CLOCK)
-    objects = network.links if reading.kind == "link" else network.nodes
-    if reading.kind not in QUANTITIES:
-        raise ValueError(f"unknown kind {reading.kind!r} in {reading}: use 'link' or 'node'")
-    if reading.id not in objects:
-        raise ValueError(f"unknown {reading.kind} {reading.id!r}: not in {where}")
-    if reading.quantity not in QUANTITIES[reading.kind]:
-        raise ValueError(
-            f"unknown {reading.kind} quantity {reading.quantity!r}; one of {QUANTITIES[reading.kind]}"
-        )
-    if reading.quantity == "pollutant" and reading.pollutant not in network.pollutants:
-        raise ValueError(f"unknown pollutant {reading.pollutant!r}: {where} has {network.pollutants}")

@@ -1,5 +1,8 @@
 r"""The on-disk record of a run: ``DIR/run.json`` (its settings) and ``DIR/evaluations.csv``
-(one line per evaluation, appended, flushed and synced as soon as it completes).
+(one line per evaluation, appended, flushed and synced as soon as it completes: ``evaluation,
+y, seconds, x_0 .. x_{d-1}, continuity_error``, the last SWMM's flow-routing continuity error
+in percent, ``nan`` for objectives that do not report one; a file written before that column
+existed is read as it is and given the column, ``nan``, when resumed).
 
 A run found on disk is resumed only if its settings match the run asked for; its budget may
 be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
@@ -36,7 +39,8 @@ class EvaluationLog:
         resume: Continue a run found in ``out`` instead of refusing to overwrite it.
 
     Attributes:
-        stored: ``{evaluation index (0-based): (x, y, seconds)}`` read back from disk.
+        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error)}`` read back
+            from disk.
         earlier_budgets: Budgets of the earlier runs this one extends (ascending).
     """
 
@@ -65,6 +69,8 @@ class EvaluationLog:
                 earlier.append(int(saved_budget))
             _truncate_partial_line(log)
             self.stored = read_log(log, d) if log.exists() else {}
+            if log.exists() and log.stat().st_size and _header(log) == _columns(d)[:-1]:
+                _add_continuity_column(log, d)  # written before the column existed
             if self.stored and max(self.stored) >= budget:
                 raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
             self.earlier_budgets = sorted(set(earlier))
@@ -75,12 +81,14 @@ class EvaluationLog:
         self._file = open(log, "a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)])
+            self._writer.writerow(_columns(d))
             self._sync()
 
-    def append(self, index: int, x: np.ndarray, value: float, seconds: float) -> None:
+    def append(self, index: int, x: np.ndarray, value: float, seconds: float,
+               continuity_error: float = float("nan")) -> None:
         """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact)."""
-        self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x])
+        self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x]
+                              + [repr(float(continuity_error))])
         self._sync()
 
     def close(self) -> None:
@@ -91,11 +99,12 @@ class EvaluationLog:
         os.fsync(self._file.fileno())
 
 
-def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, float]]:
-    r"""``{evaluation index (0-based): (x, y, seconds)}`` from an evaluations log.
+def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, float, float]]:
+    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error)}`` from an evaluations log.
 
     Read with pandas with round-trip floats (every value exactly as written); a last line
-    cut by a kill is left out.
+    cut by a kill is left out. A log without the ``continuity_error`` column (written by
+    an earlier version) reads as ``nan`` errors.
 
     Args:
         path: The ``evaluations.csv`` file.
@@ -107,14 +116,42 @@ def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, flo
         text = text[: text.rfind("\n") + 1]
     if not text.strip():
         return {}
-    columns = ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)]
+    columns = _columns(d)
     frame = pd.read_csv(io.StringIO(text), **_ROUND_TRIP)
+    if list(frame.columns) == columns[:-1]:
+        frame["continuity_error"] = np.nan
     if list(frame.columns) != columns:
         raise ResumeError(f"{path} has columns {list(frame.columns)}; expected {columns}")
-    frame = frame.dropna()
-    X = frame[columns[3:]].to_numpy(dtype=np.float64)
-    return {int(e) - 1: (X[k], float(v), float(s))
-            for k, (e, v, s) in enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"]))}
+    frame = frame.dropna(subset=columns[:-1])
+    X = frame[columns[3:-1]].to_numpy(dtype=np.float64)
+    return {int(e) - 1: (X[k], float(v), float(s), float(c)) for k, (e, v, s, c) in
+            enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"]))}
+
+
+def _columns(d: int) -> list[str]:
+    return ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + ["continuity_error"]
+
+
+def _header(path: Path) -> list[str]:
+    with open(path, newline="") as f:
+        return next(csv.reader(f), [])
+
+
+def _add_continuity_column(path: Path, d: int) -> None:
+    """Rewrite an old log (no ``continuity_error``) with the column, ``nan``, atomically."""
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(_columns(d))
+        with open(path, newline="") as old:
+            rows = csv.reader(old)
+            next(rows)
+            for row in rows:
+                if row:
+                    writer.writerow(row + ["nan"])
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
 
 
 def _truncate_partial_line(path: Path) -> None:

@@ -5,7 +5,7 @@ import pytest
 from swmm.toolkit import shared_enum
 
 from stormbo.envs.inp import hhmm, read_network, sections, set_end, tokens, write_rain
-from stormbo.envs.simulation import _LOCK, _swmm, resolve_inp
+from stormbo.envs.simulation import _LOCK, _swmm, check_inp, resolve_inp
 
 THETA = resolve_inp("pystorms:theta")
 _LINK_TYPES = {"CONDUIT": "conduit", "PUMP": "pump", "ORIFICE": "orifice", "WEIR": "weir", "OUTLET": "outlet"}
@@ -95,3 +95,35 @@ def test_write_rain_changes_only_the_gage_the_series_and_the_end(tmp_path):
     no_series.write_text("[RAINGAGES]\n1 INTENSITY 0:05 1.0 TIMESERIES T\n")
     with pytest.raises(ValueError, match=r"no \[RAINGAGES\] or \[TIMESERIES\] section"):
         write_rain(no_series, tmp_path / "x.inp", [1.0], 5)
+
+
+RULES = """
+[CONTROLS]
+;; a comment naming ORIFICE 2 SETTING = 1 is not a rule
+RULE R1
+IF SIMULATION TIME < 1
+THEN ORIFICE 1 SETTING = 0.5
+
+RULE R2
+IF NODE P1 DEPTH > 1
+AND LINK 2 FLOW > 0.1
+OR  ORIFICE 2 SETTING > 0.3
+THEN ORIFICE 1 SETTING = 1
+AND CONDUIT 8 STATUS = OPEN
+ELSE ORIFICE 1 SETTING = 0
+PRIORITY 2
+"""
+
+
+def test_read_network_finds_what_would_switch_a_link(tmp_path):
+    beta = read_network(resolve_inp("pystorms:beta"))
+    assert beta.pump_switches == {"P0": (1.0, 0.5)} and beta.rules == {}  # [PUMPS]: P0 ... OFF 1 0.5
+    assert beta.overrides("P0") == ["its start-up/shut-off depths 1/0.5 of [PUMPS]"] and beta.overrides("R2") == []
+    inp = tmp_path / "theta.inp"
+    inp.write_text(Path(THETA).read_text() + RULES)
+    check_inp(inp)  # SWMM reads these rules
+    net = read_network(inp)
+    # actions only (THEN, ELSE and the AND that follows them), never the links a condition reads
+    assert net.rules == {"1": ["R1", "R2"], "8": ["R2"]}
+    assert net.overrides("1") == ["rule R1 of [CONTROLS]", "rule R2 of [CONTROLS]"] and net.overrides("2") == []
+    assert read_network(THETA).rules == {} and read_network(THETA).pump_switches == {}

@@ -156,3 +156,27 @@ def test_a_missing_problem_file_is_named(tmp_path):
         load_problem(tmp_path / "nope.toml")
     with pytest.raises(ProblemError, match="nope.toml: no such problem file"):
         make_env(str(tmp_path / "nope.toml"))
+
+
+def test_a_policy_table_sets_the_controls_by_a_policy(problem):
+    from stormbo.control import DepthRule, Schedule
+
+    env = load_problem(problem(THETA_TOML + '\n[policy]\nname = "schedule"\nwindows = 3\n'), max_workers=0)
+    assert isinstance(env.policy, Schedule) and env.policy.windows == 3 and env.dim == 6
+    rule = load_problem(problem(THETA_TOML + '\n[policy]\nname = "depth-rule"\n'), max_workers=0).policy
+    assert isinstance(rule, DepthRule) and rule.sensors == ("P1", "P2")  # the nodes upstream of links 1, 2
+    x = np.array([0.3, 0.7, 0.3, 0.7, 0.3, 0.7])  # the same settings in every window: held settings
+    with env, Theta(max_workers=0) as theta:
+        assert env(x[None]).item() == pytest.approx(theta(np.array([[0.3, 0.7]])).item(), rel=1e-9)
+
+
+@pytest.mark.parametrize("table, key, message", [
+    ('windows = 3', "name", "missing: the policy's name, one of static, schedule"),
+    ('name = "nope"', "name", "unknown policy 'nope'"),
+    ('name = "schedule"\nwindow = 3', "window", "unknown option 'window'; it takes windows"),
+    ('name = "constant-flow"', None, "link '1' is an orifice; this controller sets weirs"),
+])
+def test_a_bad_policy_table_names_the_key(problem, table, key, message):
+    with pytest.raises(ProblemError, match=message) as info:
+        load_problem(problem(THETA_TOML + f"\n[policy]\n{table}\n"))
+    assert (info.value.table, info.value.key) == ("policy", key)

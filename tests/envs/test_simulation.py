@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from stormbo.envs import Gamma, GammaPystorms, Theta
-from stormbo.envs.simulation import SimulationError, Task, run
+from stormbo.envs.simulation import SimulationError, Task, resolve_inp, run
 from tests.envs.conftest import imports_torch
 
 
@@ -13,14 +13,36 @@ def test_run_is_deterministic_and_counts_every_step():
     assert a.steps == b.steps > 10_000
 
 
+def _max_overflow(inp, settings, nodes):
+    """SWMM's own node statistics (maximum overflow rate) after a plain run on the engine."""
+    import os
+    import tempfile
+
+    from swmm.toolkit import shared_enum, solver
+
+    with tempfile.TemporaryDirectory() as tmp:
+        solver.swmm_open(inp, os.path.join(tmp, "r.rpt"), os.path.join(tmp, "r.out"))
+        solver.swmm_start(0)
+        for link, v in settings.items():
+            solver.link_set_target_setting(solver.project_get_index(shared_enum.ObjectType.LINK, link), v)
+        while solver.swmm_step() > 0.0:
+            pass
+        out = {n: solver.node_get_stats(solver.project_get_index(shared_enum.ObjectType.NODE, n)).maxOverflow
+               for n in nodes}
+        solver.swmm_end()
+        solver.swmm_close()
+    return out
+
+
 @pytest.mark.parametrize("env, x", [(Theta(), [0.0, 0.0]), (GammaPystorms(), [0.0] * 11)])
-def test_deferred_flooding_reads_equal_reading_every_step(env, x):
+def test_flooding_is_read_every_step_of_the_one_run(env, x):
     task = env._task(np.array(x))
-    deferred = run(task)  # flooding read only if the node flooded, then re-run
-    eager = run(Task(task.inp, task.settings, task.objective, record=env.record))
-    flooding = [r for r in env.record if r.quantity == "flooding"]
-    assert any(eager.series[r].max() > 0 for r in flooding), "the decision should flood"
-    assert deferred.value == eager.value
+    flooding = [r for r in env.objective.readings if r.quantity == "flooding"]
+    one = run(Task(task.inp, task.settings, task.objective, record=tuple(flooding)))
+    assert one.value == run(task).value
+    peaks = _max_overflow(resolve_inp(task.inp), task.settings, [r.id for r in flooding])
+    assert any(p > 0 for p in peaks.values()), "the decision should flood"
+    assert {r.id: one.series[r].max() for r in flooding} == peaks  # SWMM's statistics saw the same rates
 
 
 def test_swmm_error_carries_code_and_message(tmp_path):

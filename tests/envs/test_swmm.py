@@ -197,3 +197,120 @@ def test_simulate_returns_the_series_of_the_objective(theta):
     series = {r: np.append(frame[r.label].to_numpy(), frame[r.label].iloc[-1]) for r in theta.objective.readings}
     assert theta.objective.value(series) == frame.attrs["performance"]
     assert theta.simulate().attrs["performance"] == theta.uncontrolled()
+
+
+# --- settings SWMM would override; SWMM's report --------------------------------------------
+
+FIRST_HOUR_RULE = "\n[CONTROLS]\nRULE FIRST_HOUR\nIF SIMULATION TIME < 1\nTHEN ORIFICE 1 SETTING = 0.5\n"
+
+
+def _theta_hand_loop(inp, settings, reapply):
+    """Theta's objective by a plain loop on the engine (not stormbo's run): the settings set
+    after swmm_start and, if ``reapply``, again before every swmm_step (pystorms' loop)."""
+    from swmm.toolkit import shared_enum, solver
+
+    link, node = shared_enum.ObjectType.LINK.value, shared_enum.ObjectType.NODE.value
+    with tempfile.TemporaryDirectory() as tmp:
+        solver.swmm_open(str(inp), os.path.join(tmp, "r.rpt"), os.path.join(tmp, "r.out"))
+        solver.swmm_start(0)
+        targets = {solver.project_get_index(link, k): v for k, v in settings.items()}
+        out = solver.project_get_index(link, "8")
+        basins = [solver.project_get_index(node, n) for n in ("P1", "P2")]
+        for i, v in targets.items():
+            solver.link_set_target_setting(i, v)
+        total, t = 0.0, 1.0
+        while t > 0.0:
+            if reapply:
+                for i, v in targets.items():
+                    solver.link_set_target_setting(i, v)
+            t = solver.swmm_step()
+            total += 10.0 * max(solver.link_get_result(out, shared_enum.LinkResult.FLOW) - 0.5, 0.0)
+            total += sum(1e6 for b in basins if solver.node_get_result(b, shared_enum.NodeResult.FLOOD) > 0.0)
+        solver.swmm_end()
+        solver.swmm_close()
+    return total
+
+
+def test_a_rule_on_a_controlled_link_is_refused_naming_link_and_rule(tmp_path):
+    inp = tmp_path / "theta_rule.inp"
+    inp.write_text(Path(resolve_inp("pystorms:theta")).read_text() + FIRST_HOUR_RULE)
+    objective = Theta().objective
+    for overridden in (None, "refuse"):
+        with pytest.raises(ValueError, match=r"link '1' is set by rule FIRST_HOUR of \[CONTROLS\] in theta_rule.inp"):
+            SWMMEnv(inp, ["1", "2"], objective, overridden=overridden)
+    with pytest.raises(ValueError, match="link '1' is set by rule FIRST_HOUR"):
+        SWMMEnv(inp, ["2"], objective, fixed={"1": 1.0})  # a held fixed link too
+    with pytest.raises(ValueError, match="overridden must be one of"):
+        SWMMEnv(inp, ["1", "2"], objective, overridden="ignore")
+    assert SWMMEnv(inp, ["2"], objective).reapply is False  # the rule acts on a link left alone
+    assert Theta().reapply is False
+
+
+def test_a_held_decision_beats_a_rule_where_held_once_it_did_nothing(tmp_path):
+    inp = tmp_path / "theta_rule.inp"
+    inp.write_text(Path(resolve_inp("pystorms:theta")).read_text() + FIRST_HOUR_RULE)
+    X = [[0.2, 0.5], [0.9, 0.5]]
+    once = [_theta_hand_loop(inp, {"1": a, "2": b}, reapply=False) for a, b in X]
+    assert once[0] == once[1]  # set once, the rule's 0.5 is kept for the whole run: the decision did nothing
+    with SWMMEnv(inp, ["1", "2"], Theta().objective, overridden="hold", max_workers=0) as env:
+        assert env.reapply
+        ours = env.values(np.array(X)).tolist()
+    hand = [_theta_hand_loop(inp, {"1": a, "2": b}, reapply=True) for a, b in X]
+    assert ours == pytest.approx(hand, rel=1e-12, abs=0.0)  # summed in another order
+    assert abs(ours[0] - ours[1]) > 0.1  # the decision now matters
+
+
+def _report_numbers(rpt_text):
+    """The report's "Continuity Error (%)" values, in its order (runoff, flow routing[, quality])."""
+    return [float(line.split()[-1]) for line in rpt_text.splitlines() if "Continuity Error (%)" in line]
+
+
+def _engine_report(inp):
+    """SWMM's own report of an uncontrolled run (the oracle), as text."""
+    from swmm.toolkit import solver
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rpt = os.path.join(tmp, "r.rpt")
+        solver.swmm_open(str(inp), rpt, os.path.join(tmp, "r.out"))
+        solver.swmm_start(0)
+        while solver.swmm_step() > 0.0:
+            pass
+        solver.swmm_end()
+        solver.swmm_close()
+        return Path(rpt).read_text()
+
+
+def test_report_gives_swmms_continuity_errors_and_warnings_and_flags_a_bad_run(tmp_path):
+    from stormbo.envs.inp import set_option
+
+    lines = Path(resolve_inp("pystorms:theta")).read_text().splitlines()
+    coarse = tmp_path / "theta_coarse.inp"  # dynamic wave on 15-minute fixed steps: continuity is lost
+    coarse.write_text("\n".join(set_option(set_option(lines, "ROUTING_STEP", "0:15:00"), "VARIABLE_STEP", "0")) + "\n")
+    for inp, flagged in ((resolve_inp("pystorms:theta"), False), (coarse, True)):
+        text = _engine_report(inp)
+        runoff, routing = _report_numbers(text)
+        warnings = [line.strip() for line in text.splitlines() if line.strip().startswith("WARNING")]
+        with SWMMEnv(inp, ["1", "2"], Theta().objective, max_workers=0) as env:
+            report = env.report()
+            frame = env.simulate()
+        errors = report["continuity"]
+        assert errors["runoff"] == pytest.approx(runoff, abs=6e-4, rel=1e-6)
+        assert errors["flow routing"] == pytest.approx(routing, abs=6e-4, rel=1e-6)
+        assert errors["quality"] == 0.0  # theta has no pollutants (the report prints no quality line)
+        assert report["warnings"] == warnings and report["flagged"] is flagged and report["threshold"] == 10.0
+        assert frame.attrs["continuity"] == errors and frame.attrs["flagged"] is flagged
+    assert routing < -1000.0 and warnings == ["WARNING 07: routing time step reduced to the wet weather time step"]
+    with SWMMEnv(coarse, ["1", "2"], Theta().objective, max_workers=0, continuity_threshold=1e9) as env:
+        assert env.report([0.5, 0.5])["flagged"] is False  # the threshold is the user's
+    with pytest.raises(ValueError, match="continuity_threshold"):
+        SWMMEnv(coarse, ["1", "2"], Theta().objective, continuity_threshold=-1.0)
+
+
+def test_re_applying_cannot_beat_a_rule_whose_condition_always_holds(tmp_path):
+    """Why a rule is refused by default: SWMM applies it inside each step, after the setting."""
+    inp = tmp_path / "theta_always.inp"
+    inp.write_text(Path(resolve_inp("pystorms:theta")).read_text()
+                   + "\n[CONTROLS]\nRULE ALWAYS\nIF SIMULATION TIME > 0\nTHEN ORIFICE 1 SETTING = 0.5\n")
+    with SWMMEnv(inp, ["1", "2"], Theta().objective, overridden="hold", max_workers=0) as env:
+        held = env.values(np.array([[0.2, 0.5], [0.9, 0.5]])).tolist()
+    assert held[0] == held[1] == pytest.approx(_theta_hand_loop(inp, {"1": 0.5, "2": 0.5}, reapply=False), rel=1e-12)
