@@ -3,8 +3,9 @@ the work is the library's.
 
     stormbo scenarios
     stormbo simulate gamma|PROBLEM.toml --actions 0.34,1,0.21,0.2 [--plot out.png]
+    stormbo simulate epsilon --policy equal-filling --params 0.5,...  [--plot out.png]
     stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
-        [--n-init N] [--resume]
+        [--n-init N] [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule]
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
         [--workers K | --scheduler ADDR] --out DIR
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
@@ -29,6 +30,8 @@ THIRD_PARTY_WARNINGS: tuple[tuple[str, type[Warning]], ...] = (
 )
 
 PROBLEM_HELP = "a scenario from `stormbo scenarios` or a problem file (.toml)"
+POLICY_HELP = ("a policy from `stormbo scenarios` (e.g. constant-flow, equal-filling) setting the controls during "
+               "the run; the decision is then its parameters (default: static settings)")
 
 
 def quiet_third_party() -> None:
@@ -61,7 +64,9 @@ def parser() -> argparse.ArgumentParser:
 
     simulate = commands.add_parser("simulate", help="one decision against the uncontrolled network")
     simulate.add_argument("scenario", help=PROBLEM_HELP)
-    simulate.add_argument("--actions", required=True, help="comma-separated settings in [0, 1], one per control")
+    simulate.add_argument("--actions", help="comma-separated settings in [0, 1], one per control")
+    simulate.add_argument("--policy", default=None, help=POLICY_HELP)
+    simulate.add_argument("--params", help="with --policy: its comma-separated parameters in [0, 1]")
     simulate.add_argument("--plot", metavar="PNG", help="write depths and flows, controlled vs uncontrolled")
 
     optimize = commands.add_parser("optimize", help="search a scenario's best decision")
@@ -72,10 +77,14 @@ def parser() -> argparse.ArgumentParser:
     optimize.add_argument("--seed", type=int, default=0)
     optimize.add_argument("--n-init", type=int, default=None,
                           help="bo only: initial design points (default: bo's, fitted to the budget)")
+    optimize.add_argument("--risk", choices=["cvar", "var", "mean", "worst"], default=None,
+                          help="risk-bo only: the risk measure over the storm ensemble (default cvar)")
+    optimize.add_argument("--alpha", type=float, default=None, help="risk-bo only: the risk level in (0, 1) (default 0.9)")
     optimize.add_argument("--out", required=True, help="directory for history.csv, result.json, convergence.png")
     optimize.add_argument("--resume", action="store_true",
                           help="continue the run found in --out (also to a larger --budget)")
     optimize.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
+    optimize.add_argument("--policy", default=None, help=POLICY_HELP)
 
     comp = commands.add_parser("compare", help="many seeds x many optimizers on Dask, with tables and plots")
     comp.add_argument("scenario", help=PROBLEM_HELP)
@@ -131,24 +140,35 @@ def scenarios_command(args: argparse.Namespace) -> int:
         if env.fixed:
             print(f"  fixed: {', '.join(f'{k}={v:g}' for k, v in env.fixed.items())}")
         print(f"  objective: {env.objective!r}\n")
+    from stormbo.control.registry import describe_policies
+
+    print("policies (--policy NAME, or a problem file's [policy] table; the decision is then their parameters):")
+    print(describe_policies())
     return 0
 
 
 def simulate_command(args: argparse.Namespace) -> int:
     """``stormbo simulate``: one decision's hydrologic summary against the uncontrolled
     network's (``stormbo.envs.summary.summarize``), and optionally the Fig. 3-style plot."""
-    from stormbo.envs import make_env
     from stormbo.envs.summary import summarize
 
+    flag, other = ("--params", "--actions") if args.policy else ("--actions", "--params")
+    text = args.params if args.policy else args.actions
+    if text is None:
+        raise ValueError(f"give {flag}" + (f" (the parameters of the policy {args.policy})" if args.policy else
+                                           " (or --policy NAME --params ...)"))
+    if (args.actions if args.policy else args.params) is not None:
+        raise ValueError(f"{other} does not apply " + ("with --policy: give --params" if args.policy else
+                                                       "without --policy"))
     try:
-        x = np.array([float(a) for a in args.actions.split(",")])
+        x = np.array([float(a) for a in text.split(",")])
     except ValueError:
-        raise ValueError(f"--actions must be comma-separated numbers, got {args.actions!r}") from None
-    with make_env(args.scenario) as env:
+        raise ValueError(f"{flag} must be comma-separated numbers, got {text!r}") from None
+    with _make_env(args.scenario, args.policy) as env:
         env.check(x)
         controlled, uncontrolled = env.simulate(x), env.simulate(None)
     ours, base = summarize(env, controlled), summarize(env, uncontrolled)
-    print(f"{env.name}: {', '.join(f'{c}={v:g}' for c, v in zip(env.controls, x))} vs uncontrolled")
+    print(f"{env.name}{_policy_name(env)}: {_decision(env, x, '{:g}')} vs uncontrolled")
     width = max(44, *(len(label) + 2 for label in ours.index))
     print(f"  {'':<{width}}{'controlled':>14}{'uncontrolled':>14}{'change':>10}")
     for label, a in ours.items():
@@ -170,7 +190,6 @@ def optimize_command(args: argparse.Namespace) -> int:
 
     import matplotlib.pyplot as plt
 
-    from stormbo.envs import make_env
     from stormbo.optim import make_optimizer
     from stormbo.plotting import plot_convergence
 
@@ -181,7 +200,12 @@ def optimize_command(args: argparse.Namespace) -> int:
         if args.optimizer != "bo":
             raise ValueError(f"--n-init applies to --optimizer bo only, not {args.optimizer}")
         options["n_init"] = args.n_init
-    with make_env(args.scenario, max_workers=args.workers) as env:
+    for key in ("risk", "alpha"):
+        if getattr(args, key) is not None:
+            if args.optimizer != "risk-bo":
+                raise ValueError(f"--{key} applies to --optimizer risk-bo only, not {args.optimizer}")
+            options[key] = getattr(args, key)
+    with _make_env(args.scenario, args.policy, max_workers=args.workers) as env:
         optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume,
                                    **options)
         result = optimizer.run()
@@ -192,7 +216,7 @@ def optimize_command(args: argparse.Namespace) -> int:
     fig = plot_convergence({args.optimizer: [result.history]}, title=f"{env.name}, seed {args.seed}")
     fig.savefig(out / "convergence.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
-    print(f"{env.name}, {args.optimizer}, seed {args.seed}, {args.budget} simulations "
+    print(f"{env.name}{_policy_name(env)}, {args.optimizer}, seed {args.seed}, {args.budget} simulations "
           f"({n_simulated} run now, {args.budget - n_simulated} read back from {out / 'evaluations.csv'})")
     print(f"  best decision:  {_decision(env, result.best_x)}")
     print(f"  performance:    {result.best_y:.6g} (uncontrolled {baseline:.6g}, "
@@ -203,8 +227,27 @@ def optimize_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _decision(env, x: np.ndarray) -> str:
-    return ", ".join(f"{c}={v:.4f}" for c, v in zip(env.controls, x))
+def _make_env(scenario: str, policy: str | None, **options):
+    """The scenario's (or problem file's) env, under ``policy`` (a name of
+    ``stormbo.control.POLICIES``) when given."""
+    from stormbo.envs import make_env
+
+    if policy is None:
+        return make_env(scenario, **options)
+    from stormbo.control import POLICIES, with_policy
+
+    if policy not in POLICIES:  # before building anything
+        raise ValueError(f"unknown policy {policy!r}; one of {', '.join(POLICIES)}")
+    return with_policy(make_env(scenario, max_workers=0), policy, **options)
+
+
+def _policy_name(env) -> str:
+    return "" if getattr(env, "held", True) else f" under {env.policy.name}"
+
+
+def _decision(env, x: np.ndarray, form: str = "{:.4f}") -> str:
+    names = env.controls if getattr(env, "held", True) else [f"p{j}" for j in range(len(x))]
+    return ", ".join(f"{c}={form.format(v)}" for c, v in zip(names, x))
 
 
 def _recommendation(env, result) -> str | None:
@@ -212,6 +255,9 @@ def _recommendation(env, result) -> str | None:
     decision: how it was chosen (``result.info["recommendation"]``) and its performance,
     looked up in the history when it was evaluated there (no simulation), else simulated
     once outside the budget, and said so."""
+    if hasattr(result, "risk"):  # risk-bo: a risk over the storm ensemble, predicted by its model
+        rec = result.info.get("recommendation", {})
+        return f"{_decision(env, result.recommended_x)} ({rec.get('rule')}): predicted {rec.get('risk')} {result.risk:.6g}"
     if np.array_equal(result.recommended_x, result.best_x):
         return None
     rule = result.info.get("recommendation", {}).get("rule")

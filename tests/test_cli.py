@@ -1,5 +1,6 @@
 import dataclasses
 import inspect
+import json
 import re
 import subprocess
 import sys
@@ -182,3 +183,74 @@ def test_optimize_a_problem_file(tmp_path, capsys):
     with Theta(max_workers=0) as env:  # the file describes theta: the same run on the scenario
         fresh = RandomSearch(env, budget=3, seed=2).run().history
     assert pd.read_csv(out / "history.csv").drop(columns="seconds").equals(fresh.drop(columns="seconds"))
+
+
+def test_scenarios_lists_the_policies(capsys):
+    from stormbo.control import POLICIES
+
+    assert main(["scenarios"]) == 0
+    text = capsys.readouterr().out
+    listed = text.split("\npolicies (")[1]
+    for name in POLICIES:
+        assert f"\n  {name}: " in listed
+
+
+def test_simulate_and_optimize_under_a_policy(tmp_path, uncontrolled_theta):
+    png = tmp_path / "schedule.png"
+    out = stormbo("simulate", "theta", "--policy", "schedule", "--params", "1,1,1,1", "--plot", str(png))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert out.stdout.startswith("theta under Schedule: p0=1, p1=1, p2=1, p3=1 vs uncontrolled")
+    row = next(line for line in out.stdout.splitlines() if "performance" in line).split()
+    # both valves open in both windows: pystorms' theta with its valves open
+    assert float(row[-3]) == pytest.approx(uncontrolled_theta, rel=1e-5)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    run = tmp_path / "run"
+    out = stormbo("optimize", "theta", "--policy", "depth-rule", "--optimizer", "random", "--budget", "2",
+                  "--out", str(run))
+    assert out.returncode == 0 and "Warning" not in out.stderr, out.stderr  # stderr: progress lines only
+    assert out.stdout.startswith("theta under DepthRule, random, seed 0, 2 simulations")
+    history = pd.read_csv(run / "history.csv")
+    assert [c for c in history.columns if c.startswith("x_")] == [f"x_{j}" for j in range(6)]  # 3 a valve
+
+
+def test_bad_policy_input_is_refused_before_any_simulation(tmp_path, capsys):
+    assert main(["simulate", "theta", "--policy", "nope", "--params", "0.5"]) == 2
+    assert "unknown policy 'nope'; one of static, schedule" in capsys.readouterr().err
+    assert main(["simulate", "theta", "--policy", "schedule", "--actions", "0.5,0.5"]) == 2
+    assert "give --params (the parameters of the policy schedule)" in capsys.readouterr().err
+    assert main(["simulate", "theta", "--actions", "0.5,0.5", "--params", "0.5"]) == 2
+    assert "--params does not apply without --policy" in capsys.readouterr().err
+    assert main(["simulate", "theta", "--policy", "constant-flow", "--params", "0.5,0.5"]) == 2
+    assert "link '1' is an orifice; this controller sets weirs" in capsys.readouterr().err
+    assert main(["optimize", "theta", "--policy", "nope", "--out", str(tmp_path / "nope")]) == 2
+    assert "unknown policy 'nope'" in capsys.readouterr().err
+    assert not (tmp_path / "nope").exists()
+
+
+@pytest.mark.slow
+def test_simulate_epsilon_under_equal_filling_plots_the_settings(tmp_path):
+    png = tmp_path / "p.png"
+    params = ",".join(["0.5"] * 11 + ["0.8", "0.2"])
+    out = stormbo("simulate", "epsilon", "--policy", "equal-filling", "--params", params, "--plot", str(png))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert out.stdout.startswith("epsilon under EqualFilling: p0=0.5")
+    assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 30_000
+
+
+def test_optimize_risk_bo_on_a_storm_ensemble(tmp_path, capsys):
+    run = tmp_path / "risk"
+    out = stormbo("optimize", "uncertain-theta", "--optimizer", "risk-bo", "--risk", "cvar", "--alpha", "0.9",
+                  "--budget", "7", "--workers", "1", "--out", str(run))
+    assert out.returncode == 0 and "Warning" not in out.stderr, out.stderr  # stderr: progress lines only
+    assert out.stdout.startswith("uncertain-theta, risk-bo, seed 0, 7 simulations")
+    result = json.loads((run / "result.json").read_text())
+    assert "lowest predicted cvar among the evaluated decisions): predicted cvar " + f"{result['risk']:.6g}" in out.stdout
+    history = pd.read_csv(run / "history.csv")
+    assert len(history) == 7 and history["storm"].between(0, 19).all()
+    x = result["recommended_x"][0]
+    assert x in set(history["x_0"])  # an evaluated decision
+    assert main(["optimize", "uncertain-theta", "--optimizer", "bo", "--alpha", "0.9", "--out", str(tmp_path / "b")]) == 2
+    assert "--alpha applies to --optimizer risk-bo only, not bo" in capsys.readouterr().err
+    assert main(["optimize", "theta", "--optimizer", "risk-bo", "--out", str(tmp_path / "t")]) == 2
+    assert "risk-bo needs an env with a storm ensemble" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists() and not (tmp_path / "t").exists()

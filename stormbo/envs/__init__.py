@@ -32,6 +32,7 @@ from stormbo.envs.storms import StormEnsemble
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.envs.scenarios import SCENARIOS, make_env
 from stormbo.envs.theta import Theta
+from stormbo.envs.uncertain_gamma import UncertainGamma
 from stormbo.envs.uncertain_theta import UncertainTheta
 from stormbo.envs.zeta import Zeta
 
@@ -40,5 +41,5 @@ __all__ = [
     "DepthBand", "ExponentialDepthBand", "FlowChange",
     "SCENARIOS", "make_env", "SWMMEnv", "Gamma", "GammaPystorms", "Epsilon", "Theta", "SimulationError",
     "Objective", "Term", "Reading", "FlowExceedance", "Flooding", "FinalDepth", "LoadingExceedance",
-    "PerInflow", "Exp", "StormEnsemble", "UncertainTheta", "load_problem", "ProblemError",
+    "PerInflow", "Exp", "StormEnsemble", "UncertainTheta", "UncertainGamma", "load_problem", "ProblemError",
 ]

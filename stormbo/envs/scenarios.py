@@ -14,6 +14,7 @@ from stormbo.envs.epsilon import Epsilon
 from stormbo.envs.gamma import Gamma, GammaPystorms
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.envs.theta import Theta
+from stormbo.envs.uncertain_gamma import UncertainGamma
 from stormbo.envs.uncertain_theta import UncertainTheta
 from stormbo.envs.zeta import Zeta
 
@@ -24,6 +25,7 @@ SCENARIOS: dict[str, type[SWMMEnv]] = {
     "epsilon": Epsilon,
     "theta": Theta,
     "uncertain-theta": UncertainTheta,
+    "uncertain-gamma": UncertainGamma,
     "alpha": Alpha,
     "beta": Beta,
     "delta": Delta,

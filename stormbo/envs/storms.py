@@ -16,7 +16,11 @@ mean 3.26 in, each member an SCS Type II 24-h hyetograph at 5-min steps)::
 An ensemble is plain data: the CSV has one row per step (``minute``: start of the step
 in minutes from the start of the simulation) and one column per storm (intensity in
 mm/h, or in/h for US-unit networks: whatever the network's rain gage expects); floats
-are written with ``repr``, so a round trip is exact.
+are written with ``repr``, so a round trip is exact. Recorded or designed events of your own
+(one CSV of ``time, intensity`` each) become an ensemble with :meth:`StormEnsemble.from_events`;
+:meth:`StormEnsemble.features` describes each storm by numbers (depth, peak, timing) for models
+that generalize across storms. :meth:`StormEnsemble.write_inp` rewrites every rain gage of the
+network (or the ones named) to read a storm.
 
 This module imports numpy only (plotting imports matplotlib when called).
 """
@@ -24,6 +28,7 @@ This module imports numpy only (plotting imports matplotlib when called).
 from __future__ import annotations
 
 import csv
+import datetime as dt
 import math
 import os
 from dataclasses import dataclass, field
@@ -32,7 +37,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from stormbo.envs.inp import write_rain
+from stormbo.envs.inp import sections, tokens, write_rain
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -44,6 +49,7 @@ __all__ = [
     "StormEnsemble",
     "scs_type_ii",
     "lognormal_depths",
+    "rain_gages",
 ]
 
 #: SCS (NRCS) Type II 24-h mass curve: ``(hour, cumulative fraction of the depth)``,
@@ -207,6 +213,22 @@ class StormEnsemble:
         """``n_storms`` peak intensities."""
         return self.intensity.max(axis=1)
 
+    def features(self) -> dict[str, np.ndarray]:
+        r"""Numbers that describe each storm, for models that generalize across storms.
+
+        Returns:
+            ``{name: n_storms array}``: ``depth`` (depth units), ``peak`` (peak intensity,
+            per hour), ``centroid_minute`` (the rain's centre of mass in time, from the start
+            of the run; 0 for a dry storm), ``peak_minute`` (middle of the first step of
+            peak intensity) and ``wet_minutes`` (minutes with rain).
+        """
+        x, step = self.intensity, self.step_minutes
+        mid = (np.arange(self.n_steps) + 0.5) * step
+        total = x.sum(axis=1)
+        centroid = np.divide(x @ mid, total, out=np.zeros(self.n_storms), where=total > 0)
+        return {"depth": self.depths, "peak": self.peaks, "centroid_minute": centroid,
+                "peak_minute": mid[np.argmax(x, axis=1)], "wet_minutes": (x > 0).sum(axis=1) * float(step)}
+
     def __len__(self) -> int:
         return self.n_storms
 
@@ -271,6 +293,44 @@ class StormEnsemble:
             raise ValueError(f"{path}: the 'minute' column must be 0, s, 2s, ... (equal steps from 0)")
         return cls(values.T, step, names)
 
+    @classmethod
+    def from_events(cls, events: Sequence[str | os.PathLike], names: Sequence[str] | None = None) -> StormEnsemble:
+        r"""An ensemble of your own events, one CSV of ``time, intensity`` per storm.
+
+        Each file has two columns (a header row is optional): the time a rain intensity
+        starts, and the intensity (the rain gage's units per hour), held until the next
+        row; the last row is held for one step. Times are minutes from the start of the run
+        (``0, 5, 10``), SWMM's ``H:MM`` from the start (``0:00, 0:05``), or date-times
+        (``2024-07-05 12:00``, ``07/05/2024 12:00``; then relative to the first row). The
+        steps of one file must be equal (SWMM's INTENSITY gages read a fixed interval); files
+        with different steps are put on their greatest common step (each value repeated,
+        so the depths are unchanged), a file starting after minute 0 gets dry steps before
+        it, and shorter events get dry steps after them, up to the longest.
+
+        Args:
+            events: The CSV paths, one per storm.
+            names: One name per storm (default: the files' stems).
+
+        Returns:
+            The ensemble, storms in the order given.
+
+        Raises:
+            ValueError: an unreadable file (naming it and the row), unequal steps, a
+                negative or non-finite intensity.
+        """
+        events = [Path(e) for e in events]
+        if not events:
+            raise ValueError("events is empty: give at least one CSV of time, intensity")
+        tables = [_read_event(path) for path in events]
+        step = math.gcd(*(s for _, _, s in tables))
+        rows = []
+        for start, values, s in tables:
+            rows.append(np.concatenate([np.zeros(start // step), np.repeat(values, s // step)]))
+        width = max(len(r) for r in rows)
+        intensity = np.vstack([np.pad(r, (0, width - len(r))) for r in rows])
+        names = tuple(names) if names is not None else tuple(p.stem for p in events)
+        return cls(intensity, step, names)
+
     def plot(self, ax: Axes | None = None, cumulative: bool = False) -> Figure:
         r"""Every hyetograph (or mass curve) against hours, the heaviest storm darkest.
 
@@ -310,27 +370,71 @@ class StormEnsemble:
         base_inp: str | os.PathLike,
         path: str | os.PathLike,
         index: int,
-        gage: str = "1",
+        gage: str | Sequence[str] | None = None,
         drain_hours: float | None = 12.0,
     ) -> Path:
-        r"""Write a copy of ``base_inp`` whose rain gage ``gage`` reads storm ``index``
-        (its series replaced, the run ending ``drain_hours`` after the storm; see
+        r"""Write a copy of ``base_inp`` whose rain gages read storm ``index`` (their series
+        replaced, the run ending ``drain_hours`` after the storm; see
         :func:`stormbo.envs.inp.write_rain`).
 
         Args:
             base_inp: The network (read, never written).
             path: Where to write the copy.
             index: Storm index in ``[0, n_storms)``.
-            gage: Id of the rain gage to rewrite; it must read a TIMESERIES.
+            gage: The rain gage(s) to rewrite, one id or several; default: every gage of
+                the network (:func:`rain_gages`). Each must read a TIMESERIES; the same
+                storm falls on all of them.
             drain_hours: Simulated hours after the storm, > 0, or None (the network's end).
 
         Returns:
             The path written.
+
+        Raises:
+            ValueError: a bad index, a network without rain gages, an unknown gage (the
+                network's gages are named), a gage not reading a TIMESERIES, or a gage left
+                out that reads the same series as one rewritten (it would get the storm too).
         """
-        if not (isinstance(index, (int, np.integer)) and 0 <= index < self.n_storms):
+        if not (isinstance(index, (int, np.integer)) and not isinstance(index, bool) and 0 <= index < self.n_storms):
             raise ValueError(f"storm index must be an integer in [0, {self.n_storms}), got {index!r}")
-        return write_rain(base_inp, path, self.intensity[index], self.step_minutes, gage=gage,
-                          drain_hours=drain_hours)
+        gages = rain_gages(base_inp)
+        if not gages:
+            raise ValueError(f"{base_inp} has no rain gage in [RAINGAGES]")
+        chosen = list(gages) if gage is None else [gage] if isinstance(gage, str) else [str(g) for g in gage]
+        if not chosen:
+            raise ValueError("gage is empty: name at least one rain gage (or None for all)")
+        for g in chosen:
+            if g not in gages:
+                raise ValueError(f"no rain gage {g!r} in {base_inp}; its gages: {', '.join(gages)}")
+            if gages[g] is None:
+                raise ValueError(f"rain gage {g!r} of {base_inp} does not read a TIMESERIES")
+        series = {gages[g] for g in chosen}
+        shared = [g for g, s in gages.items() if g not in chosen and s in series]
+        if shared:
+            raise ValueError(f"rain gage(s) {', '.join(shared)} of {base_inp} read the same TIMESERIES as "
+                             f"{', '.join(chosen)} and would get the storm too; name them as well")
+        source = base_inp
+        for g in dict.fromkeys(chosen):
+            source = write_rain(source, path, self.intensity[index], self.step_minutes, gage=g,
+                                drain_hours=drain_hours)
+        return Path(path)
+
+
+def rain_gages(inp: str | os.PathLike) -> dict[str, str | None]:
+    r"""The rain gages of a network and the TIMESERIES each reads.
+
+    Args:
+        inp: Path of the ``.inp``.
+
+    Returns:
+        ``{gage id: series name}`` in file order (None for a gage reading a FILE).
+    """
+    lines = Path(inp).read_text(errors="replace").splitlines()
+    gages = {}
+    for i in sections(lines).get("RAINGAGES", []):
+        words = tokens(lines[i])
+        if words:
+            gages[words[0]] = words[5] if len(words) >= 6 and words[4].upper() == "TIMESERIES" else None
+    return gages
 
 
 # --- helpers ----------------------------------------------------------------------------
@@ -345,6 +449,59 @@ def _seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     return int(seed)
+
+
+def _read_event(path: Path) -> tuple[int, np.ndarray, int]:
+    """``(start minute, intensities, step minutes)`` of one event CSV."""
+    with open(path, newline="") as f:
+        rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    if rows and _minutes(rows[0][0]) is None:
+        rows = rows[1:]  # a header
+    if len(rows) < 1:
+        raise ValueError(f"{path}: no rows of time, intensity")
+    times, values = [], []
+    for n, row in enumerate(rows, start=1):
+        t = _minutes(row[0]) if len(row) >= 2 else None
+        try:
+            v = float(row[1]) if t is not None else math.nan
+        except ValueError:
+            v = math.nan
+        if t is None or not math.isfinite(v) or v < 0:
+            raise ValueError(f"{path}: row {n} {row!r} is not 'time, intensity' with a finite intensity >= 0")
+        times.append(t)
+        values.append(v)
+    absolute = isinstance(times[0], dt.datetime)
+    if absolute != all(isinstance(t, dt.datetime) for t in times):
+        raise ValueError(f"{path}: mixes date-times and times from the start")
+    minutes = ([(t - times[0]).total_seconds() / 60.0 for t in times] if absolute else [float(t) for t in times])
+    steps = np.diff(minutes) if len(minutes) > 1 else np.array([60.0])
+    step = float(steps[0])
+    if step <= 0 or step != round(step) or not np.all(steps == step):
+        raise ValueError(f"{path}: times must increase by one whole number of minutes, got steps {sorted(set(steps))}")
+    start = minutes[0]
+    if start < 0 or start % step:
+        raise ValueError(f"{path}: the first time ({start:g} min) must be >= 0 and a multiple of the step ({step:g})")
+    return int(start), np.array(values, dtype=np.float64), int(step)
+
+
+def _minutes(text: str) -> float | dt.datetime | None:
+    """A time cell as minutes from the start (number or ``H:MM[:SS]``), a date-time, or None."""
+    text = text.strip()
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    parts = text.split(":")
+    if 2 <= len(parts) <= 3 and all(p.isdigit() for p in parts):
+        h, m, sec = (int(p) for p in parts + ["0"] * (3 - len(parts)))
+        return h * 60.0 + m + sec / 60.0
+    for fmt in ("%Y-%m-%d %H:%M:%S", "%Y-%m-%d %H:%M", "%Y-%m-%dT%H:%M:%S", "%Y-%m-%dT%H:%M",
+                "%m/%d/%Y %H:%M:%S", "%m/%d/%Y %H:%M"):
+        try:
+            return dt.datetime.strptime(text, fmt)
+        except ValueError:
+            continue
+    return None
 
 
 def _n_steps(duration_hours: float, step_minutes: int) -> int:

@@ -9,5 +9,6 @@ __all__ = ["OPTIMIZERS", "make_optimizer", "Objective", "BatchObjective", "Optim
            "Evaluations", "ResumeError", "GeneticAlgorithm", "RandomSearch"]
 
 from stormbo.optim.bo import BayesianOptimization  # noqa: E402  (imports torch and BoTorch)
+from stormbo.optim.risk_bo import RiskAwareBO  # noqa: E402
 
-__all__ += ["BayesianOptimization"]
+__all__ += ["BayesianOptimization", "RiskAwareBO"]

@@ -38,6 +38,8 @@ OPTIMIZERS: dict[str, Factory] = {
     "ga-paper": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="paper"),
     "random": LazyFactory("stormbo.optim.random_search", "RandomSearch"),
     "tpe": LazyFactory("stormbo.optim.optuna_samplers", "TPE"),
+    # risk-aware BO over a storm ensemble (an env with env.storms: uncertain-theta, uncertain-gamma)
+    "risk-bo": LazyFactory("stormbo.optim.risk_bo", "RiskAwareBO"),
     # the peers (the `peers` extra): Optuna's GP sampler and CMA-ES, Ax, HEBO, SMAC3
     "optuna-gp": LazyFactory("stormbo.optim.optuna_samplers", "OptunaGP"),
     "cmaes": LazyFactory("stormbo.optim.optuna_samplers", "CMAES"),

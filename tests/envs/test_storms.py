@@ -3,7 +3,7 @@ import pytest
 from swmm.toolkit import shared_enum
 
 from stormbo.envs.simulation import _LOCK, _swmm, resolve_inp
-from stormbo.envs.storms import SCS_TYPE_II, StormEnsemble, lognormal_depths, scs_type_ii
+from stormbo.envs.storms import SCS_TYPE_II, StormEnsemble, lognormal_depths, rain_gages, scs_type_ii
 
 THETA = resolve_inp("pystorms:theta")
 
@@ -131,3 +131,71 @@ def test_written_network_rains_the_storm_and_ends_after_drain_hours(tmp_path):
         storms.write_inp(THETA, tmp_path / "x.inp", 3)
     with pytest.raises(ValueError, match="no rain gage"):
         storms.write_inp(THETA, tmp_path / "x.inp", 0, gage="9")
+
+
+def _rain_of_every_subcatchment(inp):
+    """Rain intensity of every subcatchment (columns) after every step (rows), and the step times (days)."""
+    code = shared_enum.SubcatchResult.RAIN.value
+    with _LOCK:
+        _swmm.swmm_open(inp, inp + ".rpt", inp + ".out")
+        try:
+            _swmm.swmm_start(0)
+            n = _swmm.project_get_count(shared_enum.ObjectType.SUBCATCH.value)
+            rain, times = [], []
+            while True:
+                t = _swmm.swmm_step()
+                if t <= 0.0 or t * 1440.0 > 200.0:
+                    break
+                rain.append([_swmm.subcatch_get_result(i, code) for i in range(n)])
+                times.append(t)
+            _swmm.swmm_end()
+        finally:
+            _swmm.swmm_close()
+    return np.array(rain), np.array(times) * 1440.0
+
+
+def test_events_of_your_own_become_an_ensemble(tmp_path):
+    (tmp_path / "june.csv").write_text("time,intensity\n0:00,0.5\n0:10,2.0\n0:20,1.0\n")
+    (tmp_path / "july.csv").write_text("2024-07-05 10:00,0.0\n2024-07-05 10:05,3.0\n2024-07-05 10:10,1.5\n"
+                                       "2024-07-05 10:15,0.25\n2024-07-05 10:20,0.25\n2024-07-05 10:25,0.25\n"
+                                       "2024-07-05 10:30,0.25\n")
+    (tmp_path / "late.csv").write_text("30,1.0\n45,4.0\n")  # minutes; starts half an hour in
+    storms = StormEnsemble.from_events([tmp_path / "june.csv", tmp_path / "july.csv", tmp_path / "late.csv"])
+    assert storms.names == ("june", "july", "late") and storms.step_minutes == 5
+    # each depth is the sum of intensity x its own step, whatever the common step
+    assert storms.depths == pytest.approx([(0.5 + 2.0 + 1.0) * 10 / 60, (3.0 + 1.5 + 4 * 0.25) * 5 / 60,
+                                           (1.0 + 4.0) * 15 / 60], rel=1e-12)
+    assert storms.intensity[0, :6].tolist() == [0.5, 0.5, 2.0, 2.0, 1.0, 1.0] and storms.n_steps == 12
+    assert storms.intensity[2, :6].tolist() == [0.0] * 6 and storms.intensity[2, 6:].tolist() == [1.0] * 3 + [4.0] * 3
+    features = storms.features()
+    assert features["peak"].tolist() == [2.0, 3.0, 4.0] and features["wet_minutes"].tolist() == [30.0, 30.0, 30.0]
+    for text, match in [("0,1.0\n5,1.0\n15,1.0\n", "one whole number"), ("0,1.0\n5,-1.0\n", "row 2"),
+                        ("0,1.0\nsoon,2.0\n", "row 2"), ("7,1.0\n12,1.0\n", "multiple of the step")]:
+        (tmp_path / "bad.csv").write_text(text)
+        with pytest.raises(ValueError, match=match):
+            StormEnsemble.from_events([tmp_path / "bad.csv"])
+
+
+def test_write_inp_rains_on_the_networks_own_gages(tmp_path):
+    storms = StormEnsemble.from_events([_event(tmp_path)])
+    alpha, gamma = resolve_inp("pystorms:alpha"), resolve_inp("pystorms:gamma")
+    assert rain_gages(alpha) == {"RainGage": "2-yr"} and len(rain_gages(gamma)) == 10
+    for network in (alpha, gamma):  # alpha's gage is not "1"; gamma has ten, all rewritten by default
+        inp = str(storms.write_inp(network, tmp_path / "x.inp", 0, drain_hours=1.0))
+        rain, minutes = _rain_of_every_subcatchment(inp)
+        inside = minutes < storms.duration_minutes - 1e-6
+        block = np.floor((minutes[inside] - 1e-9) / storms.step_minutes).astype(int)
+        expected = np.repeat(storms.intensity[0][block][:, None], rain.shape[1], axis=1)
+        assert rain[inside] == pytest.approx(expected, rel=1e-9)  # every subcatchment, under every gage
+    with pytest.raises(ValueError, match="no rain gage '1'.*RainGage"):
+        storms.write_inp(alpha, tmp_path / "x.inp", 0, gage="1")
+    with pytest.raises(ValueError, match="R9033.*read the same TIMESERIES"):
+        storms.write_inp(gamma, tmp_path / "x.inp", 0, gage="R9032")
+    named = storms.write_inp(gamma, tmp_path / "y.inp", 0, gage=list(rain_gages(gamma)), drain_hours=1.0)
+    assert named.read_text() == (tmp_path / "x.inp").read_text()  # every gage named = the default
+
+
+def _event(tmp_path):
+    path = tmp_path / "event.csv"
+    path.write_text("time,intensity\n0:00,1.5\n0:10,3.0\n0:20,0.5\n")
+    return path

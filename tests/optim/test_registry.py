@@ -8,7 +8,10 @@ EXPECTED = {"bo": BayesianOptimization, "ga": GeneticAlgorithm, "ga-paper": Gene
 PAPER = ["bo", "ga", "ga-paper", "random", "tpe"]  # the comparison of docs/results.md
 
 
-@pytest.mark.parametrize("name", sorted(OPTIMIZERS))
+ENSEMBLE_ONLY = {"risk-bo"}  # needs an env with a storm ensemble (tests/optim/test_risk_bo.py)
+
+
+@pytest.mark.parametrize("name", sorted(set(OPTIMIZERS) - ENSEMBLE_ONLY))
 def test_every_name_builds_its_optimizer(branin, name):
     optimizer = make_optimizer(name, branin, 6, 3, progress=False)
     assert optimizer.name == name and (optimizer.budget, optimizer.seed) == (6, 3)
@@ -37,3 +40,8 @@ def test_unknown_name_lists_the_known_ones(branin):
     with pytest.raises(ValueError, match="unknown optimizer 'hill-climbing-xyz'") as error:
         make_optimizer("hill-climbing-xyz", branin, 10, 0)
     assert all(name in str(error.value) for name in OPTIMIZERS)
+
+
+def test_risk_bo_refuses_an_objective_without_storms(branin):
+    with pytest.raises((TypeError, ValueError), match="storm"):
+        make_optimizer("risk-bo", branin, 6, 3, progress=False)

@@ -1,0 +1,184 @@
+"""Risk-aware BO against the other ways to a robust decision (issue 15), resumable.
+
+    nice -n 19 python benchmarks/risk.py theta --seeds 0-9 [--approaches risk-bo,risk-bo-random,...]
+    nice -n 19 python benchmarks/risk.py gamma --seeds 0-9
+
+Each (approach, seed) is one run in ``results/risk/<scenario>/<approach>-<seed>/`` (the
+optimizer's own files, resumed if killed) plus ``truth.json``: the recommended decision
+simulated under every storm (``evaluate_storms``) and its empirical risk. A run whose
+``truth.json`` exists is skipped, so the script can be killed and started again.
+``results/risk/<scenario>/summary.csv`` and ``summary.md`` are rewritten from whatever
+runs exist.
+
+Approaches (``--budget`` simulations each unless said):
+
+- ``risk-bo``: :class:`~stormbo.optim.risk_bo.RiskAwareBO`, CVaR_0.9, storm by ``tail-variance``;
+- ``risk-bo-random`` / ``risk-bo-variance``: the same with the storm drawn uniformly / of
+  largest posterior sd (what the storm rule is measured against);
+- ``mean-bo``: BO (GP, no transform) on the ensemble mean, 20 simulations per decision,
+  ``budget // n_storms`` decisions; its recommendation is the best evaluated mean;
+- ``mlhgp-bo`` (theta): today's UQ pipeline, MLH-GP BO on one random storm each, 200
+  simulations, then the MLH-GP's risk-aware decision on the 101-point grid (its 0.9 quantile);
+- ``nominal-bo`` (gamma): BO on the nominal storm alone (``nominal_storm()``), 30 simulations.
+
+The empirical truth for theta's grid is read from ``results/uq/empirical_outcomes.csv``
+(101 openings x 20 storms, never recomputed here). A decision "meets the objective" under a
+storm when its performance is at most 1 (theta: no flooding, outflow never above 1 m3/s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from stormbo.envs import UncertainTheta
+from stormbo.envs.uncertain_gamma import UncertainGamma, nominal_storm
+from stormbo.optim import BayesianOptimization
+from stormbo.optim.risk_bo import RiskAwareBO, risk_weights
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_BUDGET = {"theta": 100, "gamma": 300}
+DEFAULT_APPROACHES = {"theta": "risk-bo,risk-bo-random,mean-bo,mlhgp-bo",
+                      "gamma": "risk-bo,risk-bo-random,mean-bo,nominal-bo"}
+
+
+def empirical_risk(outcomes: np.ndarray, risk: str = "cvar", alpha: float = 0.9) -> np.ndarray:
+    """Risk of each row of ``outcomes`` (``n x n_storms``) over its storms."""
+    L = torch.as_tensor(np.atleast_2d(outcomes), dtype=torch.double)
+    return (risk_weights(L, risk, alpha) * L).sum(-1).numpy()
+
+
+class EnsembleMean:
+    """The ensemble mean as a deterministic objective: ``n x d -> n x 1``, one decision =
+    ``n_storms`` simulations."""
+
+    def __init__(self, env):
+        self.env, self.bounds, self.name = env, env.bounds, f"{env.name}-mean"
+
+    def __call__(self, X):
+        return torch.as_tensor(self.env.evaluate_storms(np.asarray(X)).mean(axis=1, keepdims=True))
+
+
+def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, workers: int) -> dict:
+    env = UncertainTheta(max_workers=workers) if scenario == "theta" else UncertainGamma(max_workers=workers)
+    t0 = time.perf_counter()
+    info: dict = {"approach": approach, "seed": seed}
+    with env:
+        if approach.startswith("risk-bo"):
+            rule = {"risk-bo": "tail-variance", "risk-bo-random": "random", "risk-bo-variance": "variance"}[approach]
+            result = RiskAwareBO(env, risk="cvar", alpha=0.9, budget=budget, seed=seed, storm_rule=rule,
+                                 out=out, resume=True, progress=False).run()
+            x, sims = result.recommended_x, budget
+            info["predicted_cvar"] = result.risk
+        elif approach == "mean-bo":
+            n = max(2, budget // env.n_storms)
+            result = BayesianOptimization(EnsembleMean(env), budget=n, seed=seed, n_init=min(n, 3 if n < 8 else 5),
+                                          transform="none", out=out, resume=True, progress=False).run()
+            x, sims = result.recommended_x, n * env.n_storms
+        elif approach == "nominal-bo":
+            with UncertainGamma(storms=nominal_storm(), max_workers=workers) as nominal:
+                result = BayesianOptimization(nominal, budget=30, seed=seed, out=out, resume=True,
+                                              progress=False).run()
+            x, sims = result.recommended_x, 30
+        elif approach == "mlhgp-bo":
+            from stormbo.uq import fit_model, model_recommendation, predict
+            from stormbo.uq.sampling import bo_samples
+
+            X, y, _, _ = bo_samples(env, budget=200, seed=seed, model_options={"input_warping": True, "max_iter": 3},
+                                    progress=False)
+            grid, outcomes = read_theta_grid()
+            model = fit_model("mlhgp", X, y, seed=seed, input_warping=True)
+            decision = model_recommendation(predict(model, grid), grid, outcomes, quantile=0.9)
+            x, sims = np.array([decision["valve"]]), 200
+        else:
+            raise ValueError(f"unknown approach {approach!r}")
+        truth = env.evaluate_storms(np.asarray(x, dtype=np.float64)[None, :])[0]
+    info.update({"x": [float(v) for v in x], "simulations": sims, "outcomes": truth.tolist(),
+                 "cvar": float(empirical_risk(truth)[0]), "storms_met": int((truth <= 1.0 + 1e-12).sum()),
+                 "n_storms": len(truth), "seconds": time.perf_counter() - t0})
+    return info
+
+
+def read_theta_grid() -> tuple[np.ndarray, np.ndarray]:
+    table = pd.read_csv(ROOT / "results" / "uq" / "empirical_outcomes.csv")
+    return table["valve"].to_numpy(), table.drop(columns="valve").to_numpy()
+
+
+def summarize(scenario: str, base: Path) -> pd.DataFrame:
+    rows = [json.loads(p.read_text()) for p in sorted(base.glob("*/truth.json"))]
+    if not rows:
+        return pd.DataFrame()
+    frame = pd.DataFrame(rows)
+    lines = [f"# {scenario}: empirical CVaR_0.9 of the recommended decision over every storm", ""]
+    if scenario == "theta":
+        grid, outcomes = read_theta_grid()
+        cvar = empirical_risk(outcomes)
+        best = float(cvar.min())
+        frame["gap"] = frame["cvar"] / best - 1.0
+        frame["within_1pct"] = frame["gap"] <= 0.01
+        frame["meets_95pct"] = frame["storms_met"] >= 0.95 * frame["n_storms"]
+        lines.append(f"Grid (results/uq, 101 openings): best CVaR_0.9 {best:.6f} at "
+                     f"{', '.join(f'{v:.2f}' for v in grid[cvar <= best + 1e-12])}.")
+        lines.append("")
+    table = frame.groupby("approach").agg(seeds=("seed", "count"), simulations=("simulations", "median"),
+                                          cvar_median=("cvar", "median"), cvar_max=("cvar", "max"),
+                                          storms_met_median=("storms_met", "median"))
+    if scenario == "theta":
+        table["within_1pct_and_meets_95pct"] = frame.assign(ok=frame.within_1pct & frame.meets_95pct) \
+            .groupby("approach")["ok"].sum()
+    lines.append(markdown(table))
+    frame.drop(columns=["outcomes"]).to_csv(base / "summary.csv", index=False)
+    (base / "summary.md").write_text("\n".join(lines) + "\n")
+    return table
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """A DataFrame as a Markdown table (no tabulate needed)."""
+    cols = [table.index.name or ""] + [str(c) for c in table.columns]
+    cell = lambda v: f"{v:.6g}" if isinstance(v, (float, np.floating)) else str(v)
+    rows = [[str(i)] + [cell(v) for v in r] for i, r in zip(table.index, table.itertuples(index=False))]
+    return "\n".join(["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)] + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def seeds_of(text: str) -> list[int]:
+    if "-" in text:
+        lo, hi = (int(v) for v in text.split("-"))
+        return list(range(lo, hi + 1))
+    return [int(v) for v in text.split(",")]
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenario", choices=["theta", "gamma"])
+    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--approaches", default=None)
+    parser.add_argument("--budget", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--out", default=str(ROOT / "results" / "risk"))
+    args = parser.parse_args()
+    budget = args.budget or DEFAULT_BUDGET[args.scenario]
+    base = Path(args.out) / args.scenario
+    for seed in seeds_of(args.seeds):
+        for approach in (args.approaches or DEFAULT_APPROACHES[args.scenario]).split(","):
+            run = base / f"{approach}-{seed}"
+            if (run / "truth.json").exists():
+                continue
+            info = run_one(args.scenario, approach, seed, budget, run, args.workers)
+            run.mkdir(parents=True, exist_ok=True)
+            (run / "truth.json").write_text(json.dumps(info, indent=2))
+            print(f"{args.scenario} {approach} seed {seed}: x={np.round(info['x'], 4).tolist()} "
+                  f"CVaR_0.9={info['cvar']:.6f} met {info['storms_met']}/{info['n_storms']} "
+                  f"({info['seconds']:.0f} s)", flush=True)
+            summarize(args.scenario, base)
+    print(summarize(args.scenario, base).to_string())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from botorch.sampling import SobolQMCNormalSampler
+
+from stormbo.envs import StormEnsemble, Theta, UncertainTheta
+from stormbo.optim import make_optimizer
+from stormbo.optim.risk_bo import RiskAwareBO, RiskResult, storm_features
+from tests.acquisition.test_risk import numpy_cvar
+from tests.optim.conftest import same_history
+
+BUDGET = 8
+
+
+@pytest.fixture(scope="module")
+def env():
+    with UncertainTheta(n_storms=5, seed=1, max_workers=1) as e:
+        yield e
+
+
+@pytest.fixture(scope="module")
+def run(env, tmp_path_factory):
+    out = tmp_path_factory.mktemp("risk") / "run"
+    optimizer = RiskAwareBO(env, BUDGET, 0, risk="cvar", alpha=0.8, n_init=5, raw_samples=64, num_restarts=2,
+                            mc_samples=64, out=out, progress=False)
+    return optimizer, optimizer.run(), out
+
+
+def test_budget_counts_simulations_and_the_history_names_each_storm(env, run):
+    optimizer, result, _ = run
+    assert isinstance(result, RiskResult) and optimizer.last_evaluations.n_simulated == BUDGET
+    history = result.history
+    assert len(history) == BUDGET and list(history.columns[:5]) == ["evaluation", "y", "best_so_far", "x_0", "storm"]
+    assert history["storm"].dtype == np.int64 and history["storm"].between(0, 4).all()
+    # each row is the simulation of its (decision, storm) pair: simulated again, independently
+    again = env.storm_values(history[["x_0"]].to_numpy(), history["storm"].to_numpy())
+    assert np.array_equal(again, history["y"].to_numpy())
+    assert result.recommended_x.shape == (1,) and result.recommended_x[0] in set(history["x_0"])
+    assert 1.0 - 0.05 <= result.risk <= math.e**2 + 0.05
+    assert result.info["features"] == ["depth"]  # SCS Type II storms: the peak is proportional to the depth
+
+
+def test_predicted_risk_is_the_risk_measure_of_the_models_samples(run):
+    optimizer, _, _ = run
+    X, y = optimizer.last_evaluations.X, optimizer.last_evaluations.y
+    model = optimizer.fit(X, y, seed=5)
+    decisions = np.array([[0.1], [0.5]])
+    ours = optimizer.predicted_risk(model, decisions, seed=11)
+    posterior = model.posterior(torch.as_tensor(decisions).unsqueeze(-2))
+    samples = SobolQMCNormalSampler(torch.Size([optimizer.mc_samples]), seed=11)(posterior).detach().numpy()
+    # mc x 2 x n_storms x 1 of -log1p(y): back to y, CVaR_0.8 over the 5 storms in numpy
+    y_samples = np.expm1(-samples[..., 0])
+    assert y_samples.shape == (optimizer.mc_samples, 2, 5)
+    oracle = [np.mean([numpy_cvar(s, 0.8) for s in y_samples[:, i]]) for i in range(2)]
+    assert ours == pytest.approx(oracle, rel=1e-9)
+
+
+def test_resume_replays_every_decision_and_storm_bit_for_bit(env, run, tmp_path):
+    _, result, out = run
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    shutil.copy(out / "run.json", killed / "run.json")
+    lines = (out / "evaluations.csv").read_text().splitlines(keepends=True)
+    (killed / "evaluations.csv").write_text("".join(lines[:7]) + lines[7][:9])  # 6 done, the 7th cut by the kill
+    optimizer = RiskAwareBO(env, BUDGET, 0, risk="cvar", alpha=0.8, n_init=5, raw_samples=64, num_restarts=2,
+                            mc_samples=64, out=killed, resume=True, progress=False)
+    resumed = optimizer.run()
+    assert optimizer.last_evaluations.n_simulated == BUDGET - 6
+    assert same_history(resumed.history, result.history)
+    assert np.array_equal(resumed.recommended_x, result.recommended_x) and resumed.risk == result.risk
+    saved = json.loads((killed / "result.json").read_text())
+    assert saved["risk"] == result.risk and saved["optimizer"] == "risk-bo"
+
+
+def test_registry_and_clear_errors_before_any_simulation(env):
+    assert type(make_optimizer("risk-bo", env, 10, 0, risk="var", alpha=0.7)) is RiskAwareBO
+    with Theta(max_workers=0) as theta:
+        with pytest.raises(ValueError, match="storm ensemble"):
+            RiskAwareBO(theta, 10)
+    for bad, match in [(dict(risk="cvar9"), "risk must be one of cvar, var, mean, worst"),
+                       (dict(alpha=1.0), "alpha"), (dict(alpha=0.0), "alpha"), (dict(alpha="0.9"), "alpha"),
+                       (dict(storm_rule="max"), "storm_rule"), (dict(transform="rank"), "transform"),
+                       (dict(n_init=1), "n_init"), (dict(features=["volume"]), "unknown storm features")]:
+        with pytest.raises(ValueError, match=match):
+            RiskAwareBO(env, 10, **bad)
+    one = StormEnsemble.scs_type_ii(1, mean_depth=25.4)
+    with UncertainTheta(storms=one, max_workers=0) as single, pytest.raises(ValueError, match="at least 2 storms"):
+        RiskAwareBO(single, 10)
+
+
+def test_storm_features_drop_constant_and_collinear_ones():
+    storms = StormEnsemble.scs_type_ii(6, mean_depth=25.4, depth_cv=0.3, seed=2)
+    F, names = storm_features(storms)
+    assert names == ["depth"] and F.min() == 0.0 and F.max() == 1.0
+    assert np.argsort(F[:, 0]).tolist() == np.argsort(storms.depths).tolist()
+    both = np.vstack([storms.intensity[:3], np.roll(storms.intensity[3:], 24, axis=1)])  # 3 storms 2 h later
+    F, names = storm_features(StormEnsemble(both, storms.step_minutes))
+    assert names[:2] == ["depth", "centroid_minute"] and F.shape == (6, len(names))
