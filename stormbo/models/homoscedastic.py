@@ -4,12 +4,14 @@ r"""Homoscedastic Gaussian process: the paper's surrogate (Section 3.1).
 kernel (Eq. kenel-sqexp, :math:`k(x, x') = \sigma^2 \exp(-(x - x')^2 / 2 l^2)`, here with
 one lengthscale per input by default), a constant mean, one noise variance shared by all
 points, ``Normalize`` inputs and ``Standardize`` outcomes. Its hyperparameters maximize the
-log marginal likelihood (Eq. log-like); no priors are placed on them. The shared parts
+log marginal likelihood (Eq. log-like); no priors are placed on them (``priors="dim-scaled"``:
+MAP with BoTorch's priors of Hvarfner et al. 2024 instead, for A/B). The shared parts
 live in :mod:`stormbo.models.utils`.
 """
 
 from __future__ import annotations
 
+from botorch.models.utils.gpytorch_modules import get_gaussian_likelihood_with_lognormal_prior
 from botorch.utils.sampling import manual_seed
 from gpytorch.constraints import GreaterThan
 from gpytorch.likelihoods import GaussianLikelihood
@@ -17,6 +19,7 @@ from torch import Tensor
 
 from stormbo.models.utils import (
     MIN_NOISE,
+    PRIORS,
     SquaredExponentialGP,
     fit_mll_with_jitter,
     validate_test_X,
@@ -32,7 +35,7 @@ class HomoscedasticGP(SquaredExponentialGP):
     with a constant mean ``c``. Inputs are scaled to the unit cube by ``Normalize`` with
     ``bounds``; outputs are standardized by ``Standardize(m=1)``; the posterior is
     returned in the original units of Y. Hyperparameters (``c``, ``s^2``, ``l``,
-    ``sigma_n^2``) maximize the exact log marginal likelihood (L-BFGS-B, no priors); the
+    ``sigma_n^2``) maximize the exact log marginal likelihood (L-BFGS-B, no priors by default); the
     noise variance is kept above ``1e-6`` in standardized units. ARD (one lengthscale
     per input) is on by default: the design spaces of stormbo have up to 11 valves of
     unequal influence. ``input_warping=True`` replaces ``Normalize`` by a learned
@@ -51,6 +54,10 @@ class HomoscedasticGP(SquaredExponentialGP):
             Default: the range of ``train_X``.
         ard: One lengthscale per input dimension (default) or a single shared one.
         input_warping: Learn a Kumaraswamy warp of each input (default: off).
+        priors: None (default: maximum likelihood, no priors) or ``"dim-scaled"``: MAP
+            with BoTorch's ``SingleTaskGP`` priors since 0.12 (Hvarfner et al. 2024): an
+            RBF kernel without outputscale, ``LogNormal(sqrt(2) + log(d) / 2, sqrt(3))``
+            lengthscales, ``LogNormal(-4, 1)`` noise kept above 1e-4.
         seed: Seed of torch's RNG during ``fit`` (restored afterwards), so that the same
             seed gives the same model.
 
@@ -69,13 +76,19 @@ class HomoscedasticGP(SquaredExponentialGP):
         bounds: Tensor | None = None,
         ard: bool = True,
         input_warping: bool = False,
+        priors: str | None = None,
         seed: int = 0,
     ) -> None:
-        likelihood = GaussianLikelihood(noise_constraint=GreaterThan(MIN_NOISE))
-        likelihood.noise = 0.1
+        if priors not in PRIORS:
+            raise ValueError(f"priors must be one of {list(PRIORS)}, got {priors!r}")
+        if priors == "dim-scaled":
+            likelihood = get_gaussian_likelihood_with_lognormal_prior()
+        else:
+            likelihood = GaussianLikelihood(noise_constraint=GreaterThan(MIN_NOISE))
+            likelihood.noise = 0.1
         super().__init__(
             train_X, train_Y, likelihood=likelihood, bounds=bounds, ard=ard,
-            input_warping=input_warping, seed=seed,
+            input_warping=input_warping, priors=priors, seed=seed,
         )
 
     def fit(self) -> HomoscedasticGP:

@@ -26,7 +26,8 @@ from botorch.models.transforms.outcome import Standardize
 from botorch.optim.fit import fit_gpytorch_mll_scipy
 from botorch.posteriors import GPyTorchPosterior, Posterior
 from gpytorch.constraints import GreaterThan
-from gpytorch.kernels import RBFKernel, ScaleKernel
+from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
+from gpytorch.kernels import Kernel, RBFKernel, ScaleKernel
 from gpytorch.likelihoods import Likelihood
 from gpytorch.means import ConstantMean
 from gpytorch.mlls import ExactMarginalLogLikelihood, MarginalLogLikelihood
@@ -40,6 +41,7 @@ __all__ = [
     "JITTER_SCHEDULE",
     "MIN_LENGTHSCALE",
     "MIN_NOISE",
+    "PRIORS",
     "JitteredPosterior",
     "ModelFitError",
     "SquaredExponentialGP",
@@ -55,6 +57,10 @@ logger = logging.getLogger(__name__)
 
 #: Smallest noise variance a homoscedastic fit may reach, in standardized units of Y.
 MIN_NOISE = 1e-6
+
+#: Hyperparameter priors of the models (``priors`` option): None (maximum likelihood, the
+#: paper's fit) or ``"dim-scaled"`` (MAP with BoTorch's priors of Hvarfner et al. 2024).
+PRIORS = (None, "dim-scaled")
 
 #: Smallest lengthscale, in the unit cube (see ``make_covar_module``).
 MIN_LENGTHSCALE = 1e-2
@@ -139,8 +145,13 @@ def validate_test_X(X: Any, d: int) -> Tensor:
     return X
 
 
-def make_covar_module(d: int, ard: bool) -> ScaleKernel:
+def make_covar_module(d: int, ard: bool, priors: str | None = None) -> Kernel:
     r"""Squared-exponential kernel of Eq. kenel-sqexp: ``ScaleKernel(RBFKernel)``.
+
+    ``priors="dim-scaled"``: BoTorch's own kernel of ``SingleTaskGP`` since 0.12
+    (``get_covar_module_with_dim_scaled_prior``, Hvarfner et al. 2024): an ``RBFKernel``
+    without outputscale whose lengthscales carry ``LogNormal(sqrt(2) + log(d) / 2,
+    sqrt(3))`` priors (started at the prior's mode, kept above 0.025), fitted by MAP.
 
     The lengthscales start at ``0.5 * sqrt(d)`` in the unit cube (the typical distance
     between random points grows like ``sqrt(d)``) and the outputscale at 1 (Y is
@@ -148,6 +159,10 @@ def make_covar_module(d: int, ard: bool) -> ScaleKernel:
     plateau with a narrow valley and repeated decisions, pure maximum likelihood otherwise
     drives a lengthscale to ~1e-28 and the model to a constant.
     """
+    if priors not in PRIORS:
+        raise ValueError(f"priors must be one of {list(PRIORS)}, got {priors!r}")
+    if priors == "dim-scaled":
+        return get_covar_module_with_dim_scaled_prior(ard_num_dims=d if ard else 1)
     base = RBFKernel(
         ard_num_dims=d if ard else None, lengthscale_constraint=GreaterThan(MIN_LENGTHSCALE)
     )
@@ -294,6 +309,7 @@ class SquaredExponentialGP(SingleTaskGP):
             transform. Default: the range of ``train_X``.
         ard: One lengthscale per input dimension (default) or a single shared one.
         input_warping: Learn a Kumaraswamy warp of each input (``make_input_transform``).
+        priors: None (maximum likelihood) or ``"dim-scaled"`` (see ``make_covar_module``).
         seed: Seed of torch's RNG during ``fit`` (``botorch.utils.sampling.manual_seed``,
             restored afterwards), so that the same seed gives the same model.
 
@@ -312,6 +328,7 @@ class SquaredExponentialGP(SingleTaskGP):
         bounds: Tensor | None = None,
         ard: bool = True,
         input_warping: bool = False,
+        priors: str | None = None,
         seed: int = 0,
     ) -> None:
         train_X, train_Y, bounds = validate_train_data(train_X, train_Y, bounds)
@@ -321,7 +338,7 @@ class SquaredExponentialGP(SingleTaskGP):
             train_Y=train_Y,
             train_Yvar=train_Yvar,
             likelihood=likelihood,
-            covar_module=make_covar_module(d, ard),
+            covar_module=make_covar_module(d, ard, priors),
             mean_module=ConstantMean(),
             outcome_transform=Standardize(m=1),
             input_transform=make_input_transform(d, bounds, input_warping),
@@ -329,6 +346,7 @@ class SquaredExponentialGP(SingleTaskGP):
         self.bounds = bounds
         self.ard = bool(ard)
         self.input_warping = bool(input_warping)
+        self.priors = priors
         self.seed = int(seed)
         self.fit_jitter_: float | None = None
 

@@ -24,6 +24,7 @@ evaluations persisted one by one as they finish.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import time
@@ -74,7 +75,11 @@ class OptimizationResult:
             lowest model mean (see ``info["recommendation"]``).
         history: One row per evaluation: ``evaluation`` (1..budget), ``y``,
             ``best_so_far``, ``x_0 .. x_{d-1}``, ``seconds`` (wall time of that
-            evaluation; the only column that differs between runs of the same seed).
+            evaluation; the only column that differs between runs of the same seed) and,
+            for an :class:`~stormbo.envs.SWMMEnv`, ``continuity_error`` (SWMM's
+            flow-routing continuity error of the run, percent; NaN for evaluations read
+            back from a log older than the column) and ``flagged`` (it exceeds the env's
+            ``continuity_threshold``, default 10%: the run's numbers are doubtful).
         optimizer: The optimizer's name (``bo``, ``ga``, ``ga-paper``, ``random``, ``tpe``).
         seed: The seed.
         info: Optimizer-specific plain data (e.g. BO's iterations). ``info["recommendation"]``
@@ -119,12 +124,18 @@ class Optimizer:
         progress: Report progress (a bar on a terminal, a plain line now and then in a
             log; see :class:`stormbo.progress.Progress`). None (default): report;
             False: silent.
+        initial_X: Optional ``k x d`` decisions to evaluate first, in this order, counted
+            in the budget (``1 <= k <= budget``): a warm start, e.g. the settings the
+            ``.inp`` already holds or a decision known to be good. Only optimizers whose
+            ``accepts_initial_X`` is True take it (they learn from these evaluations).
     """
 
     name = "optimizer"
+    #: Whether the optimizer takes ``initial_X`` (and learns from it).
+    accepts_initial_X = False
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, out: str | Path | None = None,
-                 resume: bool = False, progress: bool | None = None):
+                 resume: bool = False, progress: bool | None = None, initial_X: Any = None):
         if not callable(objective):
             raise TypeError(f"objective must be callable (n x d -> n x 1), got {type(objective).__name__}")
         if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
@@ -136,6 +147,7 @@ class Optimizer:
         self.budget, self.seed = int(budget), int(seed)
         self.out = None if out is None else Path(out)
         self.resume, self.progress = bool(resume), progress
+        self.initial_X = self._check_initial_X(initial_X)
 
     @property
     def dim(self) -> int:
@@ -145,7 +157,29 @@ class Optimizer:
     def config(self) -> dict:
         """Plain data identifying the run; a resumed run must match it (but for a larger budget)."""
         return {"optimizer": self.name, "seed": self.seed, "budget": self.budget,
-                "dim": self.dim, "objective": getattr(self.objective, "name", repr(self.objective))}
+                "dim": self.dim, "objective": getattr(self.objective, "name", repr(self.objective)),
+                **({} if self.initial_X is None else {"initial_X": self.initial_X.tolist()})}
+
+    def _check_initial_X(self, initial_X: Any) -> np.ndarray | None:
+        """``initial_X`` as a ``k x d`` array, or a clear error before any simulation."""
+        if initial_X is None:
+            return None
+        if not self.accepts_initial_X:
+            raise ValueError(f"{self.name} does not take initial_X (a warm start); optimizers that do: "
+                             f"those whose accepts_initial_X is True (bo)")
+        X = np.asarray(initial_X.detach().cpu() if hasattr(initial_X, "detach") else initial_X, dtype=np.float64)
+        X = np.atleast_2d(X)
+        if X.ndim != 2 or X.shape[1] != self.dim or len(X) < 1:
+            raise ValueError(f"initial_X must be k x d = k x {self.dim}, got shape {X.shape}")
+        if len(X) > self.budget:
+            raise ValueError(f"initial_X has {len(X)} decisions, more than the budget {self.budget}")
+        lower, upper = self.bounds
+        outside = ~((X >= lower) & (X <= upper))
+        if outside.any():
+            i, j = (int(v) for v in np.argwhere(outside)[0])
+            raise ValueError(f"initial_X[{i}, {j}] = {float(X[i, j])!r} is outside the bounds "
+                             f"[{float(lower[j])!r}, {float(upper[j])!r}] (or not a number)")
+        return X
 
     def run(self) -> OptimizationResult:
         """Run to exactly ``budget`` evaluations and return the result."""
@@ -155,6 +189,8 @@ class Optimizer:
                                   self.config(), self.progress, self.name)
         self.last_evaluations = evaluations
         with evaluations:
+            if self.initial_X is not None:
+                evaluations.evaluate(self.initial_X)
             info = self._optimize(evaluations) or {}
             if evaluations.n != self.budget:  # pragma: no cover - a bug in an optimizer
                 raise RuntimeError(f"{self.name} stopped after {evaluations.n} of {self.budget} evaluations")
@@ -189,6 +225,9 @@ class Evaluations:
         self.objective, self.bounds, self.budget = objective, bounds, budget
         d = bounds.shape[1]
         self.X, self.y, self.seconds = np.empty((0, d)), np.empty(0), []
+        self.continuity_errors: list[float] = []  # SWMM's flow-routing error (%) per evaluation, NaN if unknown
+        values = getattr(objective, "values", None)
+        self.reports_continuity = callable(values) and "result_callback" in inspect.signature(values).parameters
         self.out, self.name = out, name
         self.n_simulated = 0
         self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume)
@@ -234,7 +273,7 @@ class Evaluations:
             raise ValueError(f"{self.name} proposed {len(X)} decisions but only {self.remaining} evaluations remain")
         self._check_bounds(X)
         first = self.n
-        y, seconds = np.full(len(X), np.nan), np.zeros(len(X))
+        y, seconds, errors = np.full(len(X), np.nan), np.zeros(len(X)), np.full(len(X), np.nan)
         todo = []
         for i, x in enumerate(X):
             stored = self.stored.get(first + i)
@@ -246,17 +285,17 @@ class Evaluations:
                     f"evaluation {first + i + 1} on disk was x={stored[0].tolist()} but the resumed run "
                     f"proposes x={x.tolist()}: the run's settings or software changed"
                 )
-            y[i], seconds[i] = stored[1], stored[2]
+            y[i], seconds[i], errors[i] = stored[1], stored[2], stored[3]
             self._progress(y[i])
 
-        def done(j: int, value: float, secs: float) -> None:
+        def done(j: int, value: float, secs: float, error: float = math.nan) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
             i = todo[j]
-            y[i], seconds[i] = value, secs
+            y[i], seconds[i], errors[i] = value, secs, error
             if self.log is not None:
-                self.log.append(first + i, X[i], value, secs)
+                self.log.append(first + i, X[i], value, secs, error)
             self._progress(value)
 
         if todo:
@@ -273,6 +312,7 @@ class Evaluations:
         self.X = np.vstack([self.X, X])
         self.y = np.concatenate([self.y, y])
         self.seconds.extend(seconds.tolist())
+        self.continuity_errors.extend(errors.tolist())
         return y
 
     def _check_bounds(self, X: np.ndarray) -> None:
@@ -286,7 +326,7 @@ class Evaluations:
                 f"clipped: this is a bug of the optimizer)"
             )
 
-    def _call(self, X: np.ndarray, done: Callable[[int, float, float], None]) -> None:
+    def _call(self, X: np.ndarray, done: Callable[..., None]) -> None:
         if callable(getattr(self.objective, "values", None)):  # a BatchObjective reports row by row
             reported = set()
 
@@ -294,7 +334,15 @@ class Evaluations:
                 reported.add(j)
                 done(j, float(value), float(secs))
 
-            values = np.asarray(self.objective.values(X, callback=report), dtype=np.float64).reshape(-1)
+            def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: its continuity too
+                reported.add(j)
+                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error))
+
+            if self.reports_continuity:
+                values = self.objective.values(X, result_callback=report_result)
+            else:
+                values = self.objective.values(X, callback=report)
+            values = np.asarray(values, dtype=np.float64).reshape(-1)
             for j in range(len(X)):
                 if j not in reported:
                     done(j, float(values[j]), 0.0)
@@ -321,6 +369,10 @@ class Evaluations:
         for j in range(self.X.shape[1]):
             frame[f"x_{j}"] = self.X[:, j]
         frame["seconds"] = self.seconds
+        if self.reports_continuity:
+            frame["continuity_error"] = self.continuity_errors
+            flagged = getattr(self.objective, "flagged", None) or (lambda e: abs(e) > 10.0)
+            frame["flagged"] = [bool(flagged(e)) for e in self.continuity_errors]
         return frame
 
     def result(self, seed: int, recommended: np.ndarray | None = None, info: dict | None = None) -> OptimizationResult:

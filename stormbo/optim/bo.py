@@ -71,6 +71,24 @@ def _rank(y: np.ndarray) -> np.ndarray:
     return norm.ppf((rankdata(y) - 0.5) / len(y))
 
 
+def _power(y: np.ndarray) -> np.ndarray:
+    """HEBO's power transform: ``y / std(y)`` through Box-Cox if all positive, else (or if
+    Box-Cox leaves a std under 0.5) Yeo-Johnson, lambda by maximum likelihood, standardized
+    (scikit-learn's ``power_transform``)."""
+    from sklearn.preprocessing import power_transform
+
+    y = np.asarray(y, dtype=np.float64).reshape(-1, 1)
+    std = y.std()
+    if not std > 0:
+        return np.zeros(len(y))
+    y = y / std
+    with np.errstate(all="ignore"):
+        z = power_transform(y, method="box-cox") if y.min() > 0 else None
+        if z is None or not np.all(np.isfinite(z)) or z.std() < 0.5:
+            z = power_transform(y, method="yeo-johnson")
+    return z.reshape(-1)
+
+
 def _bilog(y: np.ndarray) -> np.ndarray:
     """BoTorch's ``Bilog`` outcome transform, ``sign(y) log(|y| + 1)``."""
     Y = torch.as_tensor(np.asarray(y, dtype=np.float64)).reshape(-1, 1)
@@ -83,6 +101,7 @@ TRANSFORMS = {
     "none": lambda y: y,
     "log": _bilog,
     "rank": _rank,
+    "power": _power,
 }
 
 
@@ -111,7 +130,8 @@ class BayesianOptimization(Optimizer):
             ``logei`` for ``q = 1``, ``qlogei`` for batches), or ``"ts"``: Thompson
             sampling (:func:`stormbo.acquisition.thompson_sampling`), for noisy objectives.
         q: Decisions proposed (and simulated in parallel) per iteration.
-        transform: Outcome transform: ``"rank"`` (default), ``"log"`` or ``"none"``.
+        transform: Outcome transform: ``"rank"`` (default), ``"log"``, ``"power"`` (HEBO's
+            Box-Cox / Yeo-Johnson) or ``"none"``.
         num_restarts: L-BFGS-B restarts of the acquisition optimization.
         raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the MC acquisitions.
@@ -121,10 +141,13 @@ class BayesianOptimization(Optimizer):
             evaluated decision. False for a noisy objective (a storm ensemble), where a
             repeat is a new draw and the recommendation is the evaluated decision of lowest
             model mean.
-        **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
+        **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for
+            :class:`Optimizer`. The ``k`` decisions of ``initial_X`` open the initial
+            design, which ``n_init - k`` Sobol points complete (none if ``k >= n_init``).
     """
 
     name = "bo"
+    accepts_initial_X = True
 
     def __init__(
         self,
@@ -180,9 +203,10 @@ class BayesianOptimization(Optimizer):
         if self._n_init_default and isinstance(n_init, int) and 2 <= n_init <= self.budget:
             self.n_init = n_init
 
-    def initial_design(self) -> np.ndarray:
-        """``n_init x d`` scrambled Sobol points inside the bounds."""
-        unit = SobolEngine(self.dim, scramble=True, seed=self.seed).draw(self.n_init, dtype=torch.double).numpy()
+    def initial_design(self, n: int | None = None) -> np.ndarray:
+        """``n x d`` scrambled Sobol points inside the bounds (default ``n_init``)."""
+        n = self.n_init if n is None else n
+        unit = SobolEngine(self.dim, scramble=True, seed=self.seed).draw(n, dtype=torch.double).numpy()
         return from_unit(unit, self.bounds)
 
     def fit(self, X: np.ndarray, y: np.ndarray, seed: int) -> tuple[Any, torch.Tensor, torch.Tensor]:
@@ -249,7 +273,9 @@ class BayesianOptimization(Optimizer):
         return int(np.random.SeedSequence([self.seed, iteration]).generate_state(1)[0])
 
     def _optimize(self, evaluations: Evaluations) -> dict:
-        evaluations.evaluate(self.initial_design())
+        n_sobol = min(max(self.n_init - evaluations.n, 0), evaluations.remaining)  # after initial_X, if any
+        if n_sobol:
+            evaluations.evaluate(self.initial_design(n_sobol))
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()

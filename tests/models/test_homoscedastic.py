@@ -203,3 +203,47 @@ def test_every_acquisition_optimizes(fitted, acqf_cls, q, legacy):
     assert cand.shape == (q, 2)
     assert torch.all((cand >= 0) & (cand <= 1))
     assert torch.isfinite(value)
+
+
+def test_dim_scaled_priors_are_botorchs_default_single_task_gp():
+    # oracle: BoTorch's own SingleTaskGP, whose default since 0.12 is the dim-scaled prior
+    # (Hvarfner et al. 2024), fitted by BoTorch's fit_gpytorch_mll on the same data
+    from botorch.models import SingleTaskGP
+    from botorch.models.transforms.input import Normalize
+    from botorch.models.transforms.outcome import Standardize
+
+    X, Y = _data(n=25, d=3, seed=4)
+    bounds = torch.stack([torch.zeros(3), torch.ones(3)]).double()
+    ours = HomoscedasticGP(X, Y, bounds=bounds, priors="dim-scaled").fit()
+    prior = ours.covar_module.lengthscale_prior
+    assert prior.loc.item() == pytest.approx(math.sqrt(2) + math.log(3) / 2)
+    assert prior.scale.item() == pytest.approx(math.sqrt(3))
+    theirs = SingleTaskGP(X, Y, input_transform=Normalize(d=3, bounds=bounds), outcome_transform=Standardize(m=1))
+    fit_gpytorch_mll(ExactMarginalLogLikelihood(theirs.likelihood, theirs))
+    assert torch.allclose(ours.covar_module.lengthscale, theirs.covar_module.lengthscale, rtol=1e-3)
+    assert torch.allclose(ours.likelihood.noise, theirs.likelihood.noise, rtol=1e-3)
+    test_X = torch.rand(7, 3, dtype=torch.double, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        a, b = ours.posterior(test_X), theirs.posterior(test_X)
+    assert torch.allclose(a.mean, b.mean, rtol=1e-4, atol=1e-6)
+    assert torch.allclose(a.variance, b.variance, rtol=1e-3, atol=1e-8)
+
+
+def test_dim_scaled_priors_keep_irrelevant_lengthscales_in_the_prior_interval():
+    # few points in d = 6 on a function of x_0 alone: maximum likelihood sends the
+    # lengthscales of the five irrelevant inputs off to 1e5 (a flat direction of the
+    # likelihood); the prior keeps them inside its central 95% interval exp(loc +- 1.96 scale)
+    g = torch.Generator().manual_seed(0)
+    X = torch.rand(8, 6, dtype=torch.double, generator=g)
+    Y = torch.sin(6 * X[:, :1])
+    ml = HomoscedasticGP(X, Y).fit().covar_module.base_kernel.lengthscale.detach().reshape(-1)
+    mp = HomoscedasticGP(X, Y, priors="dim-scaled").fit().covar_module.lengthscale.detach().reshape(-1)
+    loc, scale = math.sqrt(2) + math.log(6) / 2, math.sqrt(3)
+    assert ml[1:].min() > 1e3
+    assert (mp[1:] > math.exp(loc - 1.96 * scale)).all() and (mp[1:] < math.exp(loc + 1.96 * scale)).all()
+
+
+def test_unknown_priors_are_refused():
+    X, Y = _data(n=5)
+    with pytest.raises(ValueError, match="priors must be one of"):
+        HomoscedasticGP(X, Y, priors="hvarfner")

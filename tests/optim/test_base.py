@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
 import torch
 
@@ -98,8 +99,11 @@ def test_killed_run_resumes_to_the_uninterrupted_history(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 1 + 5):
         time.sleep(0.02)
+    workers = psutil.Process(proc.pid).children(recursive=True)  # the env's pool
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    gone, alive = psutil.wait_procs(workers, timeout=60)  # they exit with their parent, no orphans
+    assert workers and not alive
     on_disk = len(read_log(log, 2))
     assert 5 <= on_disk < 14
     with Theta() as env:
@@ -194,3 +198,84 @@ def test_an_extension_keeps_the_initial_design_the_run_started_with(branin, tmp_
     assert same_history(extended.history.iloc[:3], short.history)
     with pytest.raises(ResumeError, match="n_init"):  # set by the user, it must match
         make_optimizer("bo", branin, 9, 0, out=tmp_path, resume=True, n_init=4, progress=False, **BO_FAST).run()
+
+
+class _Counting:
+    """A 2-D objective that counts its calls (nothing may be simulated on a bad warm start)."""
+
+    bounds = np.array([[0.0, -1.0], [1.0, 1.0]])
+    name = "counting"
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, X):
+        self.calls += len(X)
+        return (X**2).sum(-1, keepdim=True)
+
+
+@pytest.mark.parametrize("initial_X, message", [
+    ([[0.5, 0.0, 1.0]], r"initial_X must be k x d = k x 2, got shape \(1, 3\)"),
+    ([[0.5, 2.0]], r"initial_X\[0, 1\] = 2.0 is outside the bounds \[-1.0, 1.0\]"),
+    ([[0.5, float("nan")]], r"initial_X\[0, 1\] = nan is outside"),
+    ([[0.5, 0.0]] * 4, "initial_X has 4 decisions, more than the budget 3"),
+])
+def test_a_bad_initial_x_is_refused_before_any_simulation(initial_X, message):
+    from stormbo.optim import BayesianOptimization
+
+    f = _Counting()
+    with pytest.raises(ValueError, match=message):
+        BayesianOptimization(f, budget=3, initial_X=initial_X).run()
+    assert f.calls == 0
+
+
+def test_an_optimizer_that_cannot_learn_from_initial_x_refuses_it():
+    with pytest.raises(ValueError, match="random does not take initial_X"):
+        RandomSearch(_Counting(), budget=3, initial_X=[[0.5, 0.0]])
+
+
+def test_initial_x_is_part_of_the_run_identity(tmp_path):
+    from stormbo.optim import BayesianOptimization
+
+    fast = {"num_restarts": 2, "raw_samples": 16, "progress": False}
+    BayesianOptimization(_Counting(), budget=4, out=tmp_path, initial_X=[[0.5, 0.0]], **fast).run()
+    assert json.loads((tmp_path / "run.json").read_text())["initial_X"] == [[0.5, 0.0]]
+    with pytest.raises(ResumeError, match="initial_X"):
+        BayesianOptimization(_Counting(), budget=4, out=tmp_path, resume=True, initial_X=[[0.2, 0.0]], **fast).run()
+    f = _Counting()  # the same warm start resumes from disk: nothing simulated again
+    BayesianOptimization(f, budget=4, out=tmp_path, resume=True, initial_X=[[0.5, 0.0]], **fast).run()
+    assert f.calls == 0
+
+
+def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_logs_resume(tmp_path):
+    from pathlib import Path as _Path
+
+    from stormbo.envs import SWMMEnv
+    from stormbo.envs.inp import set_option
+    from stormbo.envs.simulation import resolve_inp
+
+    lines = _Path(resolve_inp("pystorms:theta")).read_text().splitlines()
+    coarse = tmp_path / "theta_coarse.inp"  # dynamic wave on 15-minute fixed steps: a large continuity error
+    coarse.write_text("\n".join(set_option(set_option(lines, "ROUTING_STEP", "0:15:00"), "VARIABLE_STEP", "0")) + "\n")
+    with SWMMEnv(coarse, ["1", "2"], Theta().objective, max_workers=0) as env, Theta(max_workers=0) as theta:
+        result = RandomSearch(env, budget=2, seed=0, out=tmp_path / "run", progress=False).run()
+        h = result.history
+        errors = [env.report(x)["continuity"]["flow routing"] for x in h[["x_0", "x_1"]].to_numpy()]
+        assert h["continuity_error"].tolist() == errors and h["flagged"].tolist() == [True, True]
+        assert all(e < -1000.0 for e in errors)
+        on_disk = pd.read_csv(tmp_path / "run" / "history.csv")
+        assert on_disk["flagged"].tolist() == [True, True] and on_disk["continuity_error"].tolist() == errors
+        fine = RandomSearch(theta, budget=2, seed=0, progress=False).run().history
+        assert fine["flagged"].tolist() == [False, False] and (fine["continuity_error"].abs() < 1.0).all()
+        # a log written before the column existed: read, resumed, extended, the column added
+        old = tmp_path / "old"
+        RandomSearch(env, budget=2, seed=0, out=old, progress=False).run()
+        log = pd.read_csv(old / "evaluations.csv")
+        log.drop(columns="continuity_error").to_csv(old / "evaluations.csv", index=False)
+        assert set(read_log(old / "evaluations.csv", 2)) == {0, 1}
+        longer = RandomSearch(env, budget=3, seed=0, out=old, resume=True, progress=False).run().history
+    assert longer["y"].tolist()[:2] == h["y"].tolist()
+    assert np.isnan(longer["continuity_error"][:2]).all() and longer["flagged"].tolist() == [False, False, True]
+    assert list(pd.read_csv(old / "evaluations.csv").columns)[-1] == "continuity_error"
+    assert len(read_log(old / "evaluations.csv", 2)) == 3
+    assert "continuity_error" not in RandomSearch(Branin(), budget=2, seed=0, progress=False).run().history

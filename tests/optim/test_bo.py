@@ -135,3 +135,51 @@ def test_bo_never_repeats_a_decision():
     result = BayesianOptimization(plateau, budget=15, seed=0, num_restarts=2, raw_samples=32, progress=False).run()
     X = result.history["x_0"].to_numpy()
     assert len(np.unique(X)) == 15
+
+
+@pytest.mark.parametrize("y, method", [
+    (np.array([1.3e3, 2.0e3, 5.5e3, 1.2e4, 3.1e5, 7.5e8]), "box-cox"),  # positive: Box-Cox
+    (np.array([-4.0, -1.0, 0.0, 0.5, 2.0, 9.0, 30.0]), "yeo-johnson"),  # not: Yeo-Johnson
+])
+def test_power_transform_is_hebos_rule_through_scipy(y, method):
+    # oracle: scipy's own Box-Cox / Yeo-Johnson (lambda by maximum likelihood) of y / std(y),
+    # standardized: HEBO's outcome transform
+    from scipy import stats
+
+    scaled = y / y.std()
+    z = stats.boxcox(scaled)[0] if method == "box-cox" else stats.yeojohnson(scaled)[0]
+    expected = (z - z.mean()) / z.std()
+    assert np.allclose(TRANSFORMS["power"](y), expected, rtol=1e-5, atol=1e-5)
+    assert np.array_equal(np.argsort(TRANSFORMS["power"](y)), np.argsort(y))  # monotone
+
+
+def test_power_transform_of_a_constant_is_zero():
+    assert np.array_equal(TRANSFORMS["power"](np.full(4, 7.0)), np.zeros(4))
+
+
+def test_initial_x_opens_the_design_and_sobol_completes_it(branin):
+    warm = np.array([[0.5, 0.5], [1.0, 1.0]])
+    bo = BayesianOptimization(branin, budget=9, seed=2, n_init=5, initial_X=warm, **FAST)
+    result = bo.run()
+    X = result.history[["x_0", "x_1"]].to_numpy()
+    assert np.array_equal(X[:2], warm) and branin.calls == 9
+    # the 3 Sobol points that complete the design: the first 3 of the seed's scrambled sequence
+    sobol = torch.quasirandom.SobolEngine(2, scramble=True, seed=2).draw(3, dtype=torch.double).numpy()
+    assert np.array_equal(X[2:5], sobol)
+    assert result.info["iterations"] == 4
+    again = BayesianOptimization(branin, budget=9, seed=2, n_init=5, initial_X=warm, **FAST).run()
+    assert same_history(result.history, again.history)
+
+
+def test_an_initial_x_as_large_as_n_init_replaces_the_sobol_design(branin):
+    warm = np.array([[0.1, 0.2], [0.9, 0.3], [0.4, 0.8]])
+    result = BayesianOptimization(branin, budget=5, seed=0, n_init=2, initial_X=warm, **FAST).run()
+    assert np.array_equal(result.history[["x_0", "x_1"]].to_numpy()[:3], warm)
+    assert result.info["iterations"] == 2 and branin.calls == 5
+
+
+def test_dim_scaled_priors_run_reproducibly(branin):
+    runs = [BayesianOptimization(branin, budget=9, seed=1, model_options={"priors": "dim-scaled"}, **FAST).run()
+            for _ in range(2)]
+    assert same_history(runs[0].history, runs[1].history)
+    assert runs[0].best_y < 5.0  # global minimum 0.398; the median of 9 uniform draws is ~ 30

@@ -1,0 +1,292 @@
+"""A/B of BO variants on full optimization runs over a development suite, paired by seed.
+
+    nice -n 19 python benchmarks/bo_ab.py [--variants base,map,power] [--problems gamma,theta,...]
+                                          [--seeds 0-9] [--jobs 2] [--out results/ab] [--table-only]
+
+A variant is a set of options of ``BayesianOptimization`` (or a function of the problem
+that returns them, e.g. a warm start at the centre of its bounds); the first one named is
+the baseline. The suite: the paper's gamma (budget 30), pystorms' theta (cheap, 2 valves,
+budget 20), and three synthetic problems written here in plain numpy that share what makes
+the stormwater objectives hard: penalty plateaus (a region where the objective is a large
+constant, like a flooded basin), step penalties (water left at the end) and values over
+many orders of magnitude, in 5 to 8 dimensions. Their minimizers are not at the centre of
+the box or at its upper corner (the "all open" decision of a network), so a variant that
+only helps on gamma because of where gamma's optimum lies shows it here.
+
+Every (variant, problem, seed) run is persisted by the optimizer itself
+(``OUT/PROBLEM/VARIANT/seed-S``: ``run.json``, ``evaluations.csv``, ``history.csv``,
+``result.json``); a run with a ``result.json`` is skipped, a killed one resumed. The tables
+(one per problem, markdown): the best value after the budget over seeds (median, mean,
+std), the share of seeds within 2x of the best value any run found on that problem, the
+paired two-sided Wilcoxon signed-rank p against the baseline and the wins / losses / ties
+against it seed by seed; then one table of the whole suite, on the ratios of each run's
+best to the baseline's of the same problem and seed (a variant wins on the suite, not on
+one problem). Each worker process runs one torch thread and simulates in-process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+
+# --- synthetic problems (plain numpy; minimize; bounds [0, 1]^d) ---------------------------
+
+
+class Synthetic:
+    """``f(X)``: ``n x d`` in ``[0, 1]^d`` -> ``n x 1`` (lower is better), numpy only."""
+
+    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray]):
+        self.name, self.f = name, f
+        self.bounds = np.stack([np.zeros(d), np.ones(d)])
+
+    def __call__(self, X: Any) -> np.ndarray:
+        X = np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64)
+        return self.f(np.atleast_2d(X)).reshape(-1, 1)
+
+
+def basins(X: np.ndarray) -> np.ndarray:
+    """Six basins in series (d = 6), a caricature of gamma: basin i holds inflow ``load_i``
+    plus what basin i-1 releases; opening x_i releases up to ``3 x_i`` units. Release above
+    0.5 costs 100 per unit (a hinge, the flow exceedance); storage above capacity floods (1e4
+    per unit plus a plateau of 1e6 per flooded basin); an opening under 0.12 leaves water
+    (a 1e3 step). 6% of uniform decisions flood nothing; the best of 4e5 uniform draws is
+    54.5 (openings 0.16 - 0.25), the centre 521, the upper corner 1031."""
+    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
+    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
+    total = np.zeros(len(X))
+    upstream = np.zeros(len(X))
+    for i in range(X.shape[1]):
+        inflow = load[i] + upstream
+        release = np.minimum(3.0 * X[:, i], inflow)
+        flood = np.maximum(inflow - release - cap[i], 0.0)
+        total += 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
+        total += 1e3 * (X[:, i] < 0.12)
+        upstream = release
+    return total + 1.0
+
+
+_SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
+
+
+def ackley_plateau(X: np.ndarray) -> np.ndarray:
+    """Shifted Ackley in d = 5 (minimum 0 at ``_SHIFT5``, on [-5, 5] scaled to the box), plus
+    a flooding-like plateau 1e5 + 1e5 * depth where ``x_0 + x_1 < 0.7`` (about a quarter of
+    the box; the minimizer lies 0.23 from its edge)."""
+    Z = 10.0 * (X - _SHIFT5)
+    d = X.shape[1]
+    a = -20.0 * np.exp(-0.2 * np.sqrt((Z**2).sum(1) / d)) - np.exp(np.cos(2 * np.pi * Z).sum(1) / d) + 20.0 + math.e
+    depth = np.maximum(0.7 - X[:, 0] - X[:, 1], 0.0)
+    return np.maximum(a, 0.0) + (depth > 0) * (1e5 + 1e5 * depth)
+
+
+_SHIFT8 = np.array([0.23, 0.58, 0.81, 0.36, 0.64, 0.19, 0.47, 0.72])
+
+
+def levy_heavy(X: np.ndarray) -> np.ndarray:
+    """Shifted Levy in d = 8 (minimum at ``_SHIFT8``) through ``10 ** (levy / 10)``: values
+    from 1 to ~1e7 (a heavy tail), plus a plateau of 1e9 where the sum of the first three
+    inputs exceeds 2.1 (the minimizer's sum is 1.62)."""
+    W = 1.0 + 10.0 * (X - _SHIFT8) / 4.0
+    levy = (np.sin(np.pi * W[:, 0]) ** 2
+            + (((W[:, :-1] - 1) ** 2) * (1 + 10 * np.sin(np.pi * W[:, :-1] + 1) ** 2)).sum(1)
+            + (W[:, -1] - 1) ** 2 * (1 + np.sin(2 * np.pi * W[:, -1]) ** 2))
+    return 10.0 ** (levy / 10.0) + 1e9 * (X[:, :3].sum(1) > 2.1)
+
+
+SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (levy_heavy, 8)}
+
+#: problem -> budget.
+PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30}
+
+
+def make_problem(name: str) -> Any:
+    if name in SYNTHETIC:
+        f, d = SYNTHETIC[name]
+        return Synthetic(name, d, f)
+    from stormbo.envs import make_env
+
+    return make_env(name, max_workers=0)  # simulate in the worker process itself
+
+
+# --- variants ---------------------------------------------------------------------------
+
+
+def _centre_open(problem: Any) -> dict:
+    lower, upper = np.asarray(problem.bounds, dtype=np.float64)
+    return {"initial_X": np.stack([(lower + upper) / 2, upper]).tolist()}
+
+
+#: variant -> options of BayesianOptimization, or a function of the problem returning them.
+VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
+    "base": {},
+    "map": {"model_options": {"priors": "dim-scaled"}},
+    "power": {"transform": "power"},
+    "centre-open": _centre_open,
+    "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power"},
+    "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}},
+    "ts": {"acquisition": "ts"},
+}
+
+
+def options(variant: str, problem: Any) -> dict:
+    spec = VARIANTS[variant]
+    return dict(spec(problem) if callable(spec) else spec)
+
+
+# --- running ------------------------------------------------------------------------------
+
+_PROBLEMS: dict[str, Any] = {}
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_one(task: tuple[str, str, int, str]) -> tuple[str, str, int, float, float]:
+    """Run (or resume) one (variant, problem, seed) into its directory; its best value."""
+    import warnings
+
+    from stormbo.optim import BayesianOptimization
+
+    variant, problem_name, seed, out = task
+    if problem_name not in _PROBLEMS:
+        _PROBLEMS[problem_name] = make_problem(problem_name)
+    problem = _PROBLEMS[problem_name]
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # third-party warnings would flood the log of a long A/B
+        result = BayesianOptimization(problem, budget=PROBLEMS[problem_name], seed=seed, out=out, resume=True,
+                                      progress=False, **options(variant, problem)).run()
+    return variant, problem_name, seed, result.best_y, time.perf_counter() - t0
+
+
+def run_dir(out: Path, problem: str, variant: str, seed: int) -> Path:
+    return out / problem / variant / f"seed-{seed}"
+
+
+def best_of(path: Path) -> float | None:
+    result = path / "result.json"
+    return json.loads(result.read_text())["best_y"] if result.exists() else None
+
+
+# --- tables -------------------------------------------------------------------------------
+
+
+def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str:
+    from scipy.stats import wilcoxon
+
+    best = {v: {s: best_of(run_dir(out, problem, v, s)) for s in seeds} for v in variants}
+    known = min((y for v in variants for y in best[v].values() if y is not None), default=None)
+    base = variants[0]
+    lines = [f"### {problem} (budget {PROBLEMS[problem]}; best value found by any run: "
+             f"{'-' if known is None else f'{known:.6g}'})", "",
+             "| variant | seeds | median | mean | std | within 2x of best | Wilcoxon p vs " + base
+             + " | wins / losses / ties vs " + base + " |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for v in variants:
+        ys = np.array([y for y in best[v].values() if y is not None])
+        if not len(ys):
+            lines.append(f"| {v} | 0 | | | | | | |")
+            continue
+        within = f"{np.mean(ys <= 2 * known):.0%}" if known is not None and known > 0 else ""
+        p = wl = ""
+        if v != base:
+            pairs = [(best[v][s], best[base][s]) for s in seeds if best[v][s] is not None and best[base][s] is not None]
+            if pairs:
+                a, b = np.array(pairs).T
+                rel = np.isclose(a, b, rtol=1e-9, atol=0.0)
+                wl = f"{int(np.sum((a < b) & ~rel))} / {int(np.sum((a > b) & ~rel))} / {int(np.sum(rel))}"
+                if np.any(~rel):
+                    p = f"{wilcoxon(a, b).pvalue:.2g}"
+        std = ys.std(ddof=1) if len(ys) > 1 else 0.0
+        lines.append(f"| {v} | {len(ys)} | {np.median(ys):.6g} | {ys.mean():.6g} | {std:.6g} | {within} | {p} | {wl} |")
+    return "\n".join(lines)
+
+
+def suite_table(out: Path, problems: list[str], variants: list[str], seeds: list[int]) -> str:
+    """Every (problem, seed) pair of the suite at once: the ratio of each variant's best to
+    the baseline's (the problems' scales differ by orders of magnitude, ratios do not)."""
+    from scipy.stats import wilcoxon
+
+    base = variants[0]
+    lines = [f"### the suite: {', '.join(problems)} (pairs of runs with the same problem and seed)", "",
+             f"| variant | pairs | median ratio to {base} | geometric mean ratio | wins / losses / ties | "
+             "Wilcoxon p (log ratios) | problems won / lost (median) |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for v in variants[1:]:
+        logs, won, lost = [], 0, 0
+        for p in problems:
+            mine = []
+            for s in seeds:
+                a, b = best_of(run_dir(out, p, v, s)), best_of(run_dir(out, p, base, s))
+                if a is not None and b is not None and a > 0 and b > 0:
+                    mine.append(math.log10(a / b))
+            logs.extend(mine)
+            if mine:
+                won, lost = won + (np.median(mine) < 0), lost + (np.median(mine) > 0)
+        if not logs:
+            lines.append(f"| {v} | 0 | | | | | |")
+            continue
+        r = np.array(logs)
+        tie = np.abs(r) < 1e-9
+        p = f"{wilcoxon(r[~tie]).pvalue:.2g}" if np.sum(~tie) else ""
+        lines.append(f"| {v} | {len(r)} | {10 ** np.median(r):.3g} | {10 ** r.mean():.3g} | "
+                     f"{int(np.sum((r < 0) & ~tie))} / {int(np.sum((r > 0) & ~tie))} / {int(np.sum(tie))} | {p} | "
+                     f"{won} / {lost} |")
+    return "\n".join(lines)
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", default="base,map,power,centre-open")
+    parser.add_argument("--problems", default=",".join(PROBLEMS))
+    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", default="results/ab")
+    parser.add_argument("--table-only", action="store_true")
+    args = parser.parse_args()
+    variants, problems, seeds = args.variants.split(","), args.problems.split(","), _seeds(args.seeds)
+    for name in variants:
+        if name not in VARIANTS:
+            parser.error(f"unknown variant {name!r}; one of {', '.join(VARIANTS)}")
+    for name in problems:
+        if name not in PROBLEMS:
+            parser.error(f"unknown problem {name!r}; one of {', '.join(PROBLEMS)}")
+    out = Path(args.out)
+    # seeds outermost: whatever is finished when the run is stopped is paired across variants
+    tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in seeds for p in problems for v in variants
+             if best_of(run_dir(out, p, v, s)) is None]
+    if tasks and not args.table_only:
+        print(f"{len(tasks)} runs to do", flush=True)
+        t0 = time.perf_counter()
+        with multiprocessing.get_context("spawn").Pool(args.jobs, initializer=_init_worker) as pool:
+            for k, (v, p, s, y, secs) in enumerate(pool.imap_unordered(run_one, tasks), 1):
+                print(f"[{k}/{len(tasks)} {time.perf_counter() - t0:.0f} s] {p} {v} seed {s}: {y:.6g} "
+                      f"({secs:.0f} s)", flush=True)
+    for p in problems:
+        print()
+        print(table(out, p, variants, seeds))
+    if len(variants) > 1:
+        print()
+        print(suite_table(out, problems, variants, seeds))
+
+
+if __name__ == "__main__":
+    main()
