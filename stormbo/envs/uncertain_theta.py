@@ -90,11 +90,8 @@ class UncertainTheta(StormEnsembleEnv):
         drain_hours: Simulated hours after the end of the storm.
         **kwargs: ``max_workers`` and ``record`` as for :class:`SWMMEnv`.
 
-    Attributes:
-        storms: The :class:`StormEnsemble`.
-        seed: The seed of the draws.
-        last_storms: Storm indices drawn by the last ``env(X)`` (one per row).
-        drawn: Every storm index drawn since the last :meth:`reset`, in order.
+    Attributes: those of :class:`~stormbo.envs.ensemble.StormEnsembleEnv` (``storms``,
+    ``seed``, ``last_storms``, ``drawn``).
     """
 
     def __init__(
