@@ -77,10 +77,7 @@ class FloodedVolume(_Timed):
         self._setup(Reading("node", self.node, "flooding"), timing)
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
-        f = series[self.readings[0]]
-        if f.size == 0:  # a node that never flooded is not read (all zeros)
-            return 0.0
-        return self.weight * float(np.sum(self._weights(series) * f))
+        return self.weight * float(np.sum(self._weights(series) * series[self.readings[0]]))
 
 
 class MassExceedance(_Timed, LoadingExceedance):

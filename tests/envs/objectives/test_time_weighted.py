@@ -68,8 +68,6 @@ def test_volume_terms_weight_by_the_step(timed):
         flooded = sum(d * v * 7.48 for d, v in zip(dt, f) if v > 0.0)
         assert FloodedVolume("J1", weight=7.48, timing=timing).value(timed) == pytest.approx(flooded, rel=1e-12)
     assert min(q) < 0.0 < VolumeExceedance("W1", 0.0).value(timed) != FlowVolume("W1").value(timed)
-    never = {**timed, Reading("node", "J1", "flooding"): np.zeros(0)}  # a node never read: it never flooded
-    assert FloodedVolume("J1").value(never) == 0.0
 
 
 def test_mass_exceedance_is_the_load_over_time(timed):
