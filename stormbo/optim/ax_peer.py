@@ -38,6 +38,7 @@ class Ax(Optimizer):
     """
 
     name = "ax"
+    accepts_initial_X = True  # attached as completed trials before Ax's first proposal
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs):
         _import_ax_quietly()
@@ -59,6 +60,9 @@ class Ax(Optimizer):
                 name="stormbo",
             )
             client.configure_optimization(objective="-y")  # minimize y
+            for x, y in zip(evaluations.X, evaluations.y):  # initial_X: attached as completed trials
+                index = client.attach_trial(parameters={f"x_{j}": float(v) for j, v in enumerate(x)})
+                client.complete_trial(trial_index=index, raw_data={"y": float(y)})
             while evaluations.remaining > 0:
                 ((index, parameters),) = client.get_next_trials(max_trials=1).items()
                 (y,) = evaluations.evaluate([[parameters[f"x_{j}"] for j in range(self.dim)]])

@@ -166,7 +166,7 @@ class Optimizer:
             return None
         if not self.accepts_initial_X:
             raise ValueError(f"{self.name} does not take initial_X (a warm start); optimizers that do: "
-                             f"those whose accepts_initial_X is True (bo)")
+                             f"those whose accepts_initial_X is True (all but cmaes and smac)")
         X = np.asarray(initial_X.detach().cpu() if hasattr(initial_X, "detach") else initial_X, dtype=np.float64)
         X = np.atleast_2d(X)
         if X.ndim != 2 or X.shape[1] != self.dim or len(X) < 1:

@@ -106,11 +106,12 @@ class GeneticAlgorithm(Optimizer):
     """
 
     name = "ga"
+    accepts_initial_X = True  # the warm start takes the first places of the initial population
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", **params: Any):
         if preset not in PRESETS:
             raise ValueError(f"preset must be one of {list(PRESETS)}, got {preset!r}")
-        run_kwargs = {k: params.pop(k) for k in ("out", "resume", "progress") if k in params}
+        run_kwargs = {k: params.pop(k) for k in ("out", "resume", "progress", "initial_X") if k in params}
         super().__init__(objective, budget, seed, **run_kwargs)
         unknown = set(params) - set(PRESETS[preset])
         if unknown:
@@ -154,7 +155,11 @@ class GeneticAlgorithm(Optimizer):
         size = min(p["population"], self.budget)
         population = [_Individual(from_unit(np.array([rng.random() for _ in range(self.dim)]), self.bounds).tolist())
                       for _ in range(size)]
-        self._evaluate(evaluations, population)
+        for k, (x, y) in enumerate(zip(evaluations.X[:size], evaluations.y)):  # initial_X opens the population
+            population[k] = _Individual(x.tolist())
+            population[k].fitness.values = (float(y),)
+            self._seen[tuple(population[k])] = float(y)
+        self._evaluate(evaluations, [ind for ind in population if not ind.fitness.valid])
         generation = 0
         while evaluations.remaining > 0:
             generation += 1

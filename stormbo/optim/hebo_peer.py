@@ -42,6 +42,7 @@ class HEBO(Optimizer):
     """
 
     name = "hebo"
+    accepts_initial_X = True  # observed before its first suggestion
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs):
         _import_hebo()
@@ -54,6 +55,11 @@ class HEBO(Optimizer):
         space = DesignSpace().parse([{"name": name, "type": "num", "lb": 0.0, "ub": 1.0} for name in names])
         optimizer = _import_hebo()(space, scramble_seed=self.seed)
         lower, upper = self.bounds
+        if evaluations.n:  # initial_X: observed before HEBO's first suggestion
+            import pandas as pd
+
+            unit = (evaluations.X - lower) / (upper - lower)
+            optimizer.observe(pd.DataFrame(unit, columns=names), evaluations.y.reshape(-1, 1))
         while evaluations.remaining > 0:
             with seeded(int(np.random.SeedSequence([self.seed, evaluations.n]).generate_state(1)[0])):
                 suggestion = optimizer.suggest(n_suggestions=1)

@@ -25,6 +25,7 @@ class OptunaSampler(Optimizer):
     """
 
     name = "optuna"
+    accepts_initial_X = True  # told to the study as finished trials, from which the sampler learns
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs):
         try:
@@ -43,6 +44,11 @@ class OptunaSampler(Optimizer):
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         study = optuna.create_study(direction="minimize", sampler=self.sampler())
         lower, upper = self.bounds
+        space = {f"x_{j}": optuna.distributions.FloatDistribution(float(lower[j]), float(upper[j]))
+                 for j in range(self.dim)}
+        for x, y in zip(evaluations.X, evaluations.y):  # initial_X: told to the study as finished trials
+            study.add_trial(optuna.trial.create_trial(params={f"x_{j}": float(v) for j, v in enumerate(x)},
+                                                      distributions=space, value=float(y)))
         while evaluations.remaining > 0:
             trial = study.ask()
             x = [trial.suggest_float(f"x_{j}", float(lower[j]), float(upper[j])) for j in range(self.dim)]
@@ -104,6 +110,7 @@ class CMAES(OptunaSampler):
     """
 
     name = "cmaes"
+    accepts_initial_X = False  # Optuna's CmaEsSampler learns only from the trials it sampled itself
 
     def sampler(self):
         import optuna

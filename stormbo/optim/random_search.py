@@ -31,8 +31,11 @@ class RandomSearch(Optimizer):
             raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
         self.batch_size = int(batch_size or self.budget)
 
+    accepts_initial_X = True  # the warm start first, then the stream's first rows
+
     def _optimize(self, evaluations: Evaluations) -> None:
         # row after row from one stream: the first k rows are those of a run of budget k
         X = from_unit(np.random.default_rng(self.seed).random((self.budget, self.dim)), self.bounds)
-        for start in range(0, self.budget, self.batch_size):
+        X = X[: evaluations.remaining]  # after initial_X, if any
+        for start in range(0, len(X), self.batch_size):
             evaluations.evaluate(X[start : start + self.batch_size])

@@ -230,8 +230,65 @@ def test_a_bad_initial_x_is_refused_before_any_simulation(initial_X, message):
 
 
 def test_an_optimizer_that_cannot_learn_from_initial_x_refuses_it():
-    with pytest.raises(ValueError, match="random does not take initial_X"):
-        RandomSearch(_Counting(), budget=3, initial_X=[[0.5, 0.0]])
+    with pytest.raises(ValueError, match="cmaes does not take initial_X"):
+        make_optimizer("cmaes", _Counting(), 3, 0, initial_X=[[0.5, 0.0]])
+
+
+WARM = np.array([[0.25, 0.5], [0.75, 0.125]])
+
+
+class _UnitCounting(_Counting):
+    bounds = np.array([[0.0, 0.0], [1.0, 1.0]])  # the paper's GA needs the unit square
+
+
+@pytest.mark.parametrize("name", ["random", "ga", "ga-paper", "tpe", "optuna-gp", "hebo", "ax"])
+def test_a_warm_start_is_evaluated_first_once_and_reproducibly(name):
+    f = _UnitCounting()
+    budget = 4 if name in ("hebo", "ax") else 8  # a few seconds a decision for those two
+    result = make_optimizer(name, f, budget, 1, initial_X=WARM, progress=False).run()
+    X = result.history.filter(like="x_").to_numpy()
+    assert f.calls == budget and len(X) == budget
+    np.testing.assert_array_equal(X[:2], WARM)
+    if name != "ga-paper":  # the paper's GA re-simulates what it has lost, by design; the others never repeat
+        assert not any((X[2:] == w).all(1).any() for w in WARM)
+    again = make_optimizer(name, _UnitCounting(), budget, 1, initial_X=WARM, progress=False).run()
+    assert same_history(result.history, again.history)
+
+
+def test_random_search_continues_its_own_stream_after_a_warm_start():
+    warm = RandomSearch(_Counting(), budget=6, seed=4, initial_X=WARM, progress=False).run()
+    plain = RandomSearch(_Counting(), budget=4, seed=4, progress=False).run()  # the oracle: the stream alone
+    np.testing.assert_array_equal(warm.history.filter(like="x_").to_numpy()[2:], plain.history.filter(like="x_").to_numpy())
+
+
+def test_the_ga_puts_the_warm_start_in_its_initial_population():
+    """The warm start takes the first places of the initial population: the rest of it is
+    the plain run's initial population without its first k members (the oracle: a plain run
+    of the same seed), so the population keeps its size."""
+    warm_opt = make_optimizer("ga", _Counting(), 30, 5, initial_X=WARM, progress=False)
+    size = warm_opt.params["population"]
+    warm, plain = warm_opt.run(), make_optimizer("ga", _Counting(), 30, 5, progress=False).run()
+    Xw, Xp = (r.history.filter(like="x_").to_numpy() for r in (warm, plain))
+    np.testing.assert_array_equal(Xw[:2], WARM)
+    np.testing.assert_array_equal(Xw[2:size], Xp[2:size])
+    assert not np.array_equal(Xw[size:], Xp[size:])  # the offspring differ: the warm start was a parent
+
+
+def test_optuna_samplers_are_told_the_warm_start():
+    """The study learns the warm start: TPE past its start-up (n_startup = 2 warm trials)
+    proposes what a study told the same two trials by hand proposes (the oracle: Optuna)."""
+    import optuna
+
+    f = _Counting()
+    run = make_optimizer("tpe", f, 3, 7, n_startup=2, initial_X=WARM, progress=False).run()
+    lower, upper = f.bounds
+    space = {f"x_{j}": optuna.distributions.FloatDistribution(float(lower[j]), float(upper[j])) for j in range(2)}
+    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=7, n_startup_trials=2))
+    for x, y in zip(WARM, run.history["y"][:2]):
+        study.add_trial(optuna.trial.create_trial(params={"x_0": x[0], "x_1": x[1]}, distributions=space, value=y))
+    trial = study.ask()
+    expected = [trial.suggest_float(f"x_{j}", float(lower[j]), float(upper[j])) for j in range(2)]
+    np.testing.assert_array_equal(run.history.filter(like="x_").to_numpy()[2], expected)
 
 
 def test_initial_x_is_part_of_the_run_identity(tmp_path):
