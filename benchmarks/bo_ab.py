@@ -126,7 +126,7 @@ def _centre_open(problem: Any) -> dict:
 
 #: variant -> options of BayesianOptimization, or a function of the problem returning them.
 VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
-    "base": {},
+    "base": {"model_options": {"priors": None}},  # BO's default until the A/B (now MAP)
     "map": {"model_options": {"priors": "dim-scaled"}},
     "power": {"transform": "power"},
     "centre-open": _centre_open,

@@ -135,7 +135,12 @@ class BayesianOptimization(Optimizer):
         num_restarts: L-BFGS-B restarts of the acquisition optimization.
         raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the MC acquisitions.
-        model_options: Extra keyword arguments of the model (e.g. ``{"ard": False}``).
+        model_options: Extra keyword arguments of the model (e.g. ``{"ard": False}``). For
+            ``model="gp"`` the default is ``{"priors": "dim-scaled"}``: MAP with BoTorch's
+            dimension-scaled priors (Hvarfner et al. 2024), chosen by the A/B of
+            ``docs/bo_ab.md`` (gamma, 30 seeds: median best 354 against 997 for the
+            prior-free fit, 22 wins of 30, Wilcoxon p = 0.0024; 31 wins, 13 losses on the
+            five-problem suite); ``{"priors": None}`` is the prior-free maximum likelihood.
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -189,6 +194,8 @@ class BayesianOptimization(Optimizer):
         self.transform = transform
         self.num_restarts, self.raw_samples, self.mc_samples = num_restarts, raw_samples, mc_samples
         self.model_options = dict(model_options or {})
+        if model == "gp":
+            self.model_options.setdefault("priors", "dim-scaled")
         self.deduplicate = bool(deduplicate)
 
     def config(self) -> dict:
