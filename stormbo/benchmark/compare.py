@@ -155,9 +155,11 @@ def compare(
         raise ValueError(f"budget must be a positive integer, got {budget!r}")
     if isinstance(problem, (str, os.PathLike)) and is_problem_file(problem):
         problem = str(Path(problem).resolve())  # workers may run elsewhere (a shared file system)
+    options = options or {}
     with build_env(problem, max_workers=0) as env:  # a clear error now, before any cluster starts
         name = env.name
-    options = options or {}
+        if out is not None:
+            _check_saved(Path(out).resolve() / "runs", env, optimizers, seeds, budget, options)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="stormbo-compare-") as scratch:
         root = Path(out).resolve() if out is not None else Path(scratch)
@@ -233,6 +235,34 @@ def _completed(client: Any, futures: dict, watch: bool, root: Path, poll: float 
                 f"the embedded Dask cluster has had no worker for {NO_WORKER_SECONDS:.0f} s with "
                 f"{len(pending)} runs unfinished; every finished evaluation is saved under {root / 'runs'}: "
                 "repeat the command to resume")
+
+
+def _check_saved(runs: Path, env: SWMMEnv, optimizers: list[str], seeds: list[int], budget: int,
+                 options: dict) -> None:
+    """A clear error, before any simulation, when a run directory holds a run of other
+    settings than the one asked (another default, other options): reading it back as
+    finished would mix two optimizers in one table."""
+    from stormbo.optim import make_optimizer
+
+    for optimizer in optimizers:
+        for seed in seeds:
+            path = runs / f"{optimizer}-{seed}" / "run.json"
+            if not path.exists():
+                continue
+            saved = json.loads(path.read_text())
+            opt = make_optimizer(optimizer, env, budget, seed, **(options.get(optimizer) or {}))
+            opt._adopt(saved)  # what a resumed run takes over (e.g. BO's initial design size)
+            asked = json.loads(json.dumps({k: v for k, v in opt.config().items() if k != "budget"}))
+            saved_budget = saved.pop("budget", None)
+            saved.pop("earlier_budgets", None)
+            if saved != asked:
+                diff = {k: (saved.get(k), asked.get(k)) for k in sorted(set(saved) | set(asked))
+                        if saved.get(k) != asked.get(k)}
+                raise ValueError(f"{path.parent} holds a run of other settings than asked; differences (saved, "
+                                 f"asked): {diff}. Move it away (or choose another --out) to recompute it")
+            if saved_budget is not None and saved_budget > budget:
+                raise ValueError(f"{path.parent} holds a run of budget {saved_budget}, more than the {budget} "
+                                 "asked: ask for that budget, or choose another --out")
 
 
 def _finished(run: Path, budget: int) -> dict | None:

@@ -133,6 +133,10 @@ class Optimizer:
     name = "optimizer"
     #: Whether the optimizer takes ``initial_X`` (and learns from it).
     accepts_initial_X = False
+    #: The evaluation path's class (a subclass may name its columns, e.g. the storm).
+    evaluations_class: type[Evaluations]
+    #: Entries of ``_optimize``'s info that become attributes of the result (e.g. ``risk``).
+    result_fields: tuple[str, ...] = ()
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, out: str | Path | None = None,
                  resume: bool = False, progress: bool | None = None, initial_X: Any = None):
@@ -185,8 +189,8 @@ class Optimizer:
         """Run to exactly ``budget`` evaluations and return the result."""
         if self.resume and self.out is not None and (self.out / "run.json").exists():
             self._adopt(json.loads((self.out / "run.json").read_text()))
-        evaluations = Evaluations(self.objective, self.bounds, self.budget, self.out, self.resume,
-                                  self.config(), self.progress, self.name)
+        evaluations = self.evaluations_class(self.objective, self.bounds, self.budget, self.out, self.resume,
+                                             self.config(), self.progress, self.name)
         self.last_evaluations = evaluations
         with evaluations:
             if self.initial_X is not None:
@@ -195,7 +199,10 @@ class Optimizer:
             if evaluations.n != self.budget:  # pragma: no cover - a bug in an optimizer
                 raise RuntimeError(f"{self.name} stopped after {evaluations.n} of {self.budget} evaluations")
             recommended = info.pop("recommended_x", None)
+            fields = {name: info.pop(name) for name in self.result_fields}
         result = evaluations.result(self.seed, recommended, info)
+        for name, value in fields.items():
+            setattr(result, name, value)
         if self.out is not None:
             saved = {**result.to_dict(), "environment": environment()}
             (self.out / "result.json").write_text(json.dumps(saved, indent=2))
@@ -404,6 +411,9 @@ class Evaluations:
             self.log.close()
             if self.n:
                 self.history().to_csv(self.out / "history.csv", index=False)
+
+
+Optimizer.evaluations_class = Evaluations
 
 
 def from_unit(U: np.ndarray, bounds: np.ndarray) -> np.ndarray:

@@ -44,7 +44,6 @@ as the last ``x_`` column, so a resumed run replays the storms exactly).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -61,7 +60,6 @@ from stormbo.acquisition import optimize_acquisition
 from stormbo.acquisition.risk import RISKS, OverStorms, RiskMeasure, quiet_jitter, risk_weights, transform
 from stormbo.models import HomoscedasticGP
 from stormbo.optim.base import Evaluations, OptimizationResult, Optimizer, from_unit
-from stormbo.optim.log import environment
 
 __all__ = ["RiskAwareBO", "RiskResult", "STORM_RULES", "storm_features", "RISKS", "RiskMeasure", "risk_weights"]
 
@@ -204,6 +202,8 @@ class RiskAwareBO(Optimizer):
     """
 
     name = "risk-bo"
+    evaluations_class = _PairEvaluations
+    result_fields = ("risk",)
 
     def __init__(
         self,
@@ -271,23 +271,6 @@ class RiskAwareBO(Optimizer):
         n_init = saved.get("n_init")
         if self._n_init_default and isinstance(n_init, int) and 2 <= n_init <= self.budget:
             self.n_init = n_init
-
-    def run(self) -> RiskResult:
-        """Run to exactly ``budget`` simulations and return the :class:`RiskResult`."""
-        if self.resume and self.out is not None and (self.out / "run.json").exists():
-            self._adopt(json.loads((self.out / "run.json").read_text()))
-        evaluations = _PairEvaluations(self.objective, self.bounds, self.budget, self.out, self.resume,
-                                       self.config(), self.progress, self.name)
-        self.last_evaluations = evaluations
-        with evaluations:
-            info = self._optimize(evaluations)
-            recommended, risk = info.pop("recommended_x"), info.pop("risk")
-        result = evaluations.result(self.seed, recommended, info)
-        result.risk = risk
-        if self.out is not None:
-            (self.out / "result.json").write_text(json.dumps({**result.to_dict(), "environment": environment()},
-                                                             indent=2))
-        return result
 
     # --- the model and its predictions ------------------------------------------------------
 

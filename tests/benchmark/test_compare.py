@@ -37,6 +37,14 @@ def test_embedded_cluster_writes_the_tables_and_skips_finished_runs(tmp_path):
     again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=2, out=tmp_path)
     assert again.attrs["runs_submitted"] == 0 and again.attrs["runs_skipped"] == 4
     assert again.drop(columns="seconds").equals(evaluations.drop(columns="seconds"))
+    # a saved run of other settings (another default, other options) is never read back as finished
+    before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*")}
+    with pytest.raises(ValueError, match="bo-0 holds a run of other settings than asked") as error:
+        compare("theta", ["bo"], seeds=2, budget=5, workers=2, out=tmp_path, options={"bo": {"q": 2}})
+    assert "'q': (1, 2)" in str(error.value)
+    with pytest.raises(ValueError, match="random-0 holds a run of budget 5, more than the 4 asked"):
+        compare("theta", ["random"], seeds=2, budget=4, workers=2, out=tmp_path)
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*")} == before  # nothing ran
 
 
 def test_bad_arguments_fail_before_any_cluster():
