@@ -8,7 +8,8 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]"
+	# setuptools says "Editable installation" (an information-only UserWarning) for our flat layout
+	PYTHONWARNINGS=ignore::UserWarning $(PY) -m pip install -q -e ".[test]"
 	# the hebo peer: HEBO's metadata pins an old numpy; it runs on ours (see pyproject's peers extra)
 	$(PY) -m pip install -q --no-deps "hebo==0.3.6"
 	touch $(STAMP)
@@ -35,4 +36,7 @@ results: setup
 	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
 	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
 	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
-	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md
+	$(PY) benchmarks/control.py --out results/control
+	$(PY) benchmarks/risk.py theta
+	$(PY) benchmarks/risk.py gamma
+	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md

@@ -1,6 +1,6 @@
 """Render docs/results.md from comparison directories (``make results`` runs it all).
 
-    python benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md
+    python benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md
 
 Every statement in the output is computed from the runs: the tables, the paper's numbers
 beside ours, which of the paper's claims hold, and the wall time of each table (from the
@@ -225,20 +225,102 @@ def uq_section(root: Path) -> str:
     return "\n".join(lines)
 
 
+#: Closed-loop references: what each scenario's published controllers score (see control_section).
+THETA_TUTORIAL = 1125.8162370076388  # pystorms' theta tutorial rule, recomputed by tests/control/test_depth_rule.py
+
+
+def best_per_seed(root: Path, scenario: str, policy: str, budget: int) -> pd.Series:
+    """The best of each seed's first ``budget`` simulations of one (scenario, policy), BO runs."""
+    frame = pd.read_csv(root / scenario / policy / "evaluations.csv")
+    frame = frame[(frame["optimizer"] == "bo") & (frame["evaluation"] <= budget)]
+    return frame.groupby("seed")["y"].min()
+
+
+def control_section(root: Path) -> str:
+    """The closed-loop experiment of ``benchmarks/control.py --out ROOT``: each policy tuned by
+    BO against static BO, at each budget, with the published controllers beside them."""
+    from scipy.stats import wilcoxon
+
+    import stormbo.control
+
+    summary = pd.read_csv(root / "summary.csv")
+    tuned = json.loads((Path(stormbo.control.__file__).parent / "epsilon_tuned.json").read_text())
+    references = {
+        "theta": [("pystorms' rule-based controller of its theta tutorial (opening 0.5 above 0.5 ft, closed "
+                   "below, every routing step)", THETA_TUTORIAL)],
+        "epsilon": [("the pystorms authors' constant-flow at their tuned heads (2025-02-20, ~450-570 simulations "
+                     "of tuning)", tuned["constant-flow"]["2025-02-20"]["reported"]["1.00"]),
+                    ("their constant-flow at the earlier heads x 0.99 (an every-step variant of the rule)",
+                     tuned["constant-flow"]["2025-01-29"]["reported"]["0.99"]),
+                    ("their equal-filling x 0.99", tuned["equal-filling"]["2025-01-29"]["reported"]["0.99"])],
+    }
+    lines = ["## Closed-loop control: BO tuning policies against static BO", "",
+             "`python benchmarks/control.py --out results/control` (resumable). Each policy's parameters are "
+             "tuned by BO (its default) over seeds; the value at a budget is the best of each run's first "
+             "simulations (BO with q = 1 and a 5-point Sobol design is the same run at every budget). "
+             "p: paired two-sided Wilcoxon signed-rank test against static BO at the same budget and seeds.", ""]
+    for scenario, group in summary.groupby("scenario", sort=False):
+        budgets = sorted(group["budget"].unique())
+        lines += [f"### {scenario}", "", "| policy | budget | runs | median | mean | std | p vs static |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
+        for _, r in group.sort_values(["budget"], kind="stable").iterrows():
+            p = ""
+            if r.policy != "static" and (root / scenario / "static").exists():
+                a, b = best_per_seed(root, scenario, r.policy, r.budget), best_per_seed(root, scenario, "static", r.budget)
+                common = a.index.intersection(b.index)
+                if len(common) >= 5 and not np.allclose(a[common], b[common]):
+                    p = f"{wilcoxon(a[common], b[common]).pvalue:.2g}"
+            lines.append(f"| {r.policy} | {r.budget} | {r.runs} | {r['median']:.2f} | {r['mean']:.2f} | "
+                         f"{r['std']:.2f} | {p} |")
+        lines.append("")
+        for b in budgets:
+            at = group[group["budget"] == b].sort_values("median")
+            lines.append(f"- {b} simulations: lowest median {at.iloc[0].policy} ({at.iloc[0]['median']:.2f}), "
+                         + ", ".join(f"{r.policy} {r['median']:.2f}" for _, r in at.iloc[1:].iterrows()) + ".")
+        for label, value in references.get(scenario, []):
+            rows = group[group["budget"] == budgets[-1]]
+            beat = ", ".join(f"{r.policy} {'beats' if r['median'] < value else 'does not beat'} it"
+                             for _, r in rows.iterrows())
+            lines.append(f"- Reference: {label}: {value:.2f}. At {budgets[-1]} simulations (median): {beat}.")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def risk_section(root: Path) -> str:
+    """The risk-aware experiment of ``benchmarks/risk.py --out ROOT``: each scenario's table."""
+    lines = ["## Risk-aware decisions over a storm ensemble", "",
+             "`python benchmarks/risk.py theta` / `gamma` (resumable): each approach's recommended decision "
+             "simulated under every storm of the ensemble (`evaluate_storms`), its empirical CVaR_0.9 and the "
+             "storms under which it meets the objective.", ""]
+    for summary in sorted(root.glob("*/summary.md")):
+        text = summary.read_text().strip().splitlines()
+        lines += ["### " + text[0].lstrip("# ")] + text[1:] + [""]
+    return "\n".join(lines)
+
+
 def main() -> None:
     roots = [Path(p) for p in sys.argv[1:]]
     print("# Results: BO against GA, random search and the peers (TPE, Optuna's GP, CMA-ES, Ax, HEBO, SMAC); "
           "uncertainty under a storm ensemble\n")
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "
           "`stormbo uq --out results/uq`, then "
-          "`python benchmarks/results.py results/gamma results/epsilon results/uq > docs/results.md`). "
+          "`benchmarks/control.py`, `benchmarks/risk.py theta` and `gamma`, then "
+          "`python benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk "
+          "> docs/results.md`). "
           "Every number and every sentence below is computed from the runs. The performance is the best "
           "simulated decision of each run after its budget (lower is better); 'mean vs BO' is the paper's "
           "measure, 100 (mean - mean_BO) / mean_BO; the p-value is the paired two-sided Wilcoxon "
           "signed-rank test over seeds. ga is the fair real-coded GA, ga-paper the paper's configuration "
           "(see `stormbo/optim/ga.py` for its documented defects).\n")
     for root in roots:
-        print(uq_section(root) if (root / "uq.json").exists() else section(root))
+        if (root / "uq.json").exists():
+            print(uq_section(root))
+        elif any(root.glob("*/truth.json")) or any(root.glob("*/*/truth.json")):
+            print(risk_section(root))
+        elif (root / "summary.csv").exists() and "policy" in pd.read_csv(root / "summary.csv", nrows=0).columns:
+            print(control_section(root))
+        else:
+            print(section(root))
 
 
 if __name__ == "__main__":

@@ -21,6 +21,10 @@ Approaches (``--budget`` simulations each unless said):
   simulations, then the MLH-GP's risk-aware decision on the 101-point grid (its 0.9 quantile);
 - ``nominal-bo`` (gamma): BO on the nominal storm alone (``nominal_storm()``), 30 simulations.
 
+``sims_to_reach`` (theta): the simulations until a run first evaluates a decision whose
+nearest grid opening has an empirical CVaR_0.9 within 1% of the grid's best and meets the
+objective under at least 95% of the storms (the issue's mark).
+
 The empirical truth for theta's grid is read from ``results/uq/empirical_outcomes.csv``
 (101 openings x 20 storms, never recomputed here). A decision "meets the objective" under a
 storm when its performance is at most 1 (theta: no flooding, outflow never above 1 m3/s).
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -110,6 +115,23 @@ def read_theta_grid() -> tuple[np.ndarray, np.ndarray]:
     return table["valve"].to_numpy(), table.drop(columns="valve").to_numpy()
 
 
+def sims_to_reach(run: Path, approach: str, grid: np.ndarray, outcomes: np.ndarray) -> float:
+    """Simulations until the run first evaluates a decision whose nearest grid opening
+    meets the issue's mark: empirical CVaR_0.9 within 1% of the grid's best and the objective
+    met under at least 95% of the storms; inf if it never does, NaN for approaches whose runs
+    do not search the decision itself (mlhgp-bo picks on the grid)."""
+    history = run / "history.csv"
+    if approach == "mlhgp-bo" or not history.exists():
+        return math.nan
+    cvar = empirical_risk(outcomes)
+    good = (cvar <= 1.01 * cvar.min()) & ((outcomes <= 1.0 + 1e-12).mean(axis=1) >= 0.95)
+    x = pd.read_csv(history)["x_0"].to_numpy()
+    hit = np.flatnonzero(good[np.abs(x[:, None] - grid[None, :]).argmin(axis=1)])
+    n_storms = outcomes.shape[1]
+    per = n_storms if approach == "mean-bo" else 1  # one mean-bo evaluation simulates every storm
+    return float((hit[0] + 1) * per) if hit.size else math.inf
+
+
 def summarize(scenario: str, base: Path) -> pd.DataFrame:
     rows = [json.loads(p.read_text()) for p in sorted(base.glob("*/truth.json"))]
     if not rows:
@@ -123,6 +145,8 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
         frame["gap"] = frame["cvar"] / best - 1.0
         frame["within_1pct"] = frame["gap"] <= 0.01
         frame["meets_95pct"] = frame["storms_met"] >= 0.95 * frame["n_storms"]
+        frame["sims_to_reach"] = [sims_to_reach(base / f"{r.approach}-{r.seed}", r.approach, grid, outcomes)
+                                  for r in frame.itertuples()]
         lines.append(f"Grid (results/uq, 101 openings): best CVaR_0.9 {best:.6f} at "
                      f"{', '.join(f'{v:.2f}' for v in grid[cvar <= best + 1e-12])}.")
         lines.append("")
@@ -130,6 +154,7 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
                                           cvar_median=("cvar", "median"), cvar_max=("cvar", "max"),
                                           storms_met_median=("storms_met", "median"))
     if scenario == "theta":
+        table["sims_to_reach_median"] = frame.groupby("approach")["sims_to_reach"].median()
         table["within_1pct_and_meets_95pct"] = frame.assign(ok=frame.within_1pct & frame.meets_95pct) \
             .groupby("approach")["ok"].sum()
     lines.append(markdown(table))

@@ -57,3 +57,30 @@ def test_bad_sensors():
         DepthRule(["1", "2"], "P1")
     with pytest.raises(ValueError, match="unknown node 'P9'"):
         SWMMEnv("pystorms:theta", Theta(max_workers=0).objective, policy=DepthRule(["1", "2"], ["P1", "P9"]))
+
+
+TUTORIAL = """
+import numpy as np, pystorms
+env, done = pystorms.scenarios.theta(), False
+while not done:  # the rule of pystorms' theta tutorial: half open above 0.5 ft, closed below
+    done = env.step(np.array([0.5 if d > 0.50 else 0.0 for d in env.state()[:2]]))
+print(repr(env.performance()))
+"""
+
+
+def test_the_pystorms_tutorial_rule_is_a_depth_rule(theta):
+    """pystorms' own theta tutorial controller (its 1125.82), in a subprocess, is the
+    DepthRule (a, b, h) = (0, 0.5, 0.5 ft / full depth) acting after every routing step."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", TUTORIAL], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    tutorial = float(out.stdout.strip().splitlines()[-1])
+    full = storage_max_depth(THETA, "P1")
+    h = 0.5 / full
+    env = SWMMEnv("pystorms:theta", theta.objective, policy=DepthRule(["1", "2"], sensors=["P1", "P2"]),
+                  control_step=1.0, max_workers=0)  # theta's steps are at least 1 s: the rule acts after each
+    value = float(env.values(np.array([[0.0, 0.5, h, 0.0, 0.5, h]]))[0])
+    assert value == pytest.approx(tutorial, rel=1e-9)
+    assert tutorial < theta.uncontrolled()  # the rule helps (1125.82 against 1630.34, as pystorms 1.0 computes them)
