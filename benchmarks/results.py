@@ -56,7 +56,21 @@ def finished_runs(root: Path) -> tuple[pd.DataFrame, int]:
     return frame.reset_index(drop=True), started
 
 
-def reach(evaluations: pd.DataFrame, factor: float = 2.0) -> tuple[pd.DataFrame, dict]:
+def best_known(root: Path) -> dict:
+    """The lowest evaluation of any finished or unfinished run under ``root/runs*/`` (the
+    table's runs and the older ones kept beside it, e.g. ``runs-bo-ml``): its value and where."""
+    best = {"y": np.inf}
+    for log in sorted(root.glob("runs*/*/evaluations.csv")):
+        frame = pd.read_csv(log, usecols=["evaluation", "y"])
+        if len(frame) and frame["y"].min() < best["y"]:
+            k = frame["y"].idxmin()
+            optimizer, seed = log.parent.name.rsplit("-", 1)
+            best = {"y": float(frame.loc[k, "y"]), "optimizer": optimizer, "seed": int(seed),
+                    "evaluation": int(frame.loc[k, "evaluation"]), "where": f"{log.parent.parent.name}/{log.parent.name}"}
+    return best
+
+
+def reach(evaluations: pd.DataFrame, factor: float = 2.0, known: dict | None = None) -> tuple[pd.DataFrame, dict]:
     r"""The tail and the speed of each optimizer against the best value known for the table.
 
     The best known value is the lowest evaluation of any run of the table (its optimizer,
@@ -68,7 +82,9 @@ def reach(evaluations: pd.DataFrame, factor: float = 2.0) -> tuple[pd.DataFrame,
     budget = int(evaluations["evaluation"].max())
     at = evaluations.loc[evaluations["y"].idxmin()]
     best = {"y": float(at["y"]), "optimizer": at["optimizer"], "seed": int(at["seed"]),
-            "evaluation": int(at["evaluation"])}
+            "evaluation": int(at["evaluation"]), "where": "runs"}
+    if known is not None and known["y"] < best["y"]:
+        best = known
     target = factor * best["y"]
     rows = []
     for optimizer, group in evaluations.groupby("optimizer", sort=False):
@@ -90,11 +106,12 @@ def versions(root: Path) -> dict[str, str]:
     return {package: ", ".join(sorted(v)) for package, v in found.items()}
 
 
-def reach_lines(evaluations: pd.DataFrame, factor: float = 2.0) -> list[str]:
-    table, best = reach(evaluations, factor)
+def reach_lines(evaluations: pd.DataFrame, factor: float = 2.0, known: dict | None = None) -> list[str]:
+    table, best = reach(evaluations, factor, known)
     budget = int(evaluations["evaluation"].max())
-    lines = [f"The tail and the speed: the best value known for this table is {best['y']:.2f} ({best['optimizer']} "
-             f"seed {best['seed']}, evaluation {best['evaluation']}, the lowest of all its runs). 'within {factor:g}x' "
+    lines = [f"The tail and the speed: the best value known for this scenario is {best['y']:.2f} ({best['optimizer']} "
+             f"seed {best['seed']}, evaluation {best['evaluation']}, `{best['where']}/`: the lowest evaluation of "
+             f"every run kept under this table's directory). 'within {factor:g}x' "
              f"is the share of seeds whose best after {budget} simulations is at most {factor:g}x that value; "
              f"'simulations to reach' is the median over seeds of the first simulation that gets there "
              f"(a run that never does counts as {budget + 1}, censored).", "",
@@ -127,7 +144,7 @@ def section(root: Path) -> str:
         ref = f"{ref[0]:.2f} +- {ref[1]:.2f}" if ref else ""
         lines.append(f"| {name} | {r['mean']:.1f} | {r['std']:.1f} | {r['median']:.1f} | {r.q25:.1f} - {r.q75:.1f} "
                      f"| {vs} | {p} | {ref} |")
-    lines += [""] + reach_lines(evaluations)
+    lines += [""] + reach_lines(evaluations, known=best_known(root))
     peers = versions(root)
     if peers:
         lines += ["Peer versions (recorded in each run's `result.json`): "
@@ -157,7 +174,7 @@ def section(root: Path) -> str:
     task = evaluations.groupby(["optimizer", "seed"])["seconds"].sum().sum()
     old_bo = [r for r in (root / "runs").glob("bo-*/run.json") if "deduplicate" not in json.loads(r.read_text())]
     rerun, rerun_runs = wall_time(root, "rerun-bo.log")
-    if rerun_runs:
+    if rerun_runs and "bo" in summary.index:
         lines += ["", f"{rerun_runs} BO runs of this table were recomputed with the current code "
                   f"(`rerun-bo.log`: {rerun / 60:.1f} min), replacing runs made before BO's guard against "
                   "repeating an evaluated decision and the GP's lengthscale floor; the wall time below is "
@@ -175,9 +192,19 @@ def section(root: Path) -> str:
               f"{task / 120:.1f} min of wall time on 2 workers).", ""]
     figure = DOCS / "results" / f"{scenario}_convergence.png"
     figure.parent.mkdir(parents=True, exist_ok=True)
-    if (root / "convergence.png").exists() and runs == started:
-        shutil.copy(root / "convergence.png", figure)
-        lines += [f"![{scenario} convergence](results/{figure.name})", ""]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stormbo.plotting import plot_convergence
+
+    histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
+    fig = plot_convergence(histories, title=f"{scenario}: {seeds} seeds, {budget} simulations each"
+                           + ("" if runs == started else " (partial)"))
+    fig.savefig(figure, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    lines += [f"![{scenario} convergence](results/{figure.name})", ""]
     return "\n".join(lines)
 
 
