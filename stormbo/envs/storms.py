@@ -22,6 +22,13 @@ are written with ``repr``, so a round trip is exact. Recorded or designed events
 that generalize across storms. :meth:`StormEnsemble.write_inp` rewrites every rain gage of the
 network (or the ones named) to read a storm.
 
+Storms that differ in more than depth (:meth:`StormEnsemble.perturbed_design`): each member
+draws its depth, its duration (the depth scaled to it by a depth-duration power law), its SCS
+type (I, IA, II or III: the peak's position and sharpness) and a linear gradient of depth
+across the network's gages (``gage_factors``: the rain of gage ``g`` in storm ``k`` is
+``gage_factors[g][k]`` times the storm's hyetograph; their mean over the gages is 1); the
+draws themselves are :func:`design_storm_draws`.
+
 This module imports numpy only (plotting imports matplotlib when called).
 """
 
@@ -45,11 +52,18 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "SCS_TYPE_II",
+    "SCS_TYPES",
+    "scs_hyetograph",
+    "scs_peak_hour",
+    "design_storm_draws",
     "ATLAS14_ANN_ARBOR_24H_10YR_MM",
     "StormEnsemble",
     "scs_type_ii",
     "lognormal_depths",
     "rain_gages",
+    "gage_coordinates",
+    "gages_in_use",
+    "gradient_factors",
 ]
 
 #: SCS (NRCS) Type II 24-h mass curve: ``(hour, cumulative fraction of the depth)``,
@@ -60,6 +74,25 @@ SCS_TYPE_II = np.array([
     (11.0, 0.235), (11.5, 0.283), (11.75, 0.357), (12.0, 0.663), (12.5, 0.735), (13.0, 0.772),
     (13.5, 0.799), (14.0, 0.820), (16.0, 0.880), (20.0, 0.952), (24.0, 1.000),
 ])
+
+#: The four SCS (NRCS) 24-h mass curves, ``{type: (hour, cumulative fraction)}``: the ordinates
+#: of TR-55 (1986) as tabulated in Chow, Maidment & Mays (1988), Table 14.4.1 (Type I and IA:
+#: Pacific coast, the peak near hour 10 and 8; Type II: most of the US, the sharpest peak, at
+#: hour 12; Type III: Gulf and Atlantic coasts, a broader peak at hour 12).
+SCS_TYPES: dict[str, np.ndarray] = {
+    "I": np.column_stack([SCS_TYPE_II[:, 0], [
+        0.000, 0.035, 0.076, 0.125, 0.156, 0.194, 0.219, 0.254, 0.303, 0.362, 0.515, 0.583,
+        0.624, 0.654, 0.669, 0.682, 0.706, 0.727, 0.748, 0.767, 0.830, 0.926, 1.000]]),
+    "IA": np.column_stack([SCS_TYPE_II[:, 0], [
+        0.000, 0.050, 0.116, 0.206, 0.268, 0.425, 0.480, 0.520, 0.550, 0.564, 0.577, 0.601,
+        0.624, 0.645, 0.655, 0.664, 0.683, 0.701, 0.719, 0.736, 0.800, 0.906, 1.000]]),
+    "II": SCS_TYPE_II,
+    "III": np.column_stack([SCS_TYPE_II[:, 0], [
+        0.000, 0.020, 0.043, 0.072, 0.089, 0.115, 0.130, 0.148, 0.167, 0.178, 0.189, 0.216,
+        0.250, 0.298, 0.339, 0.500, 0.702, 0.751, 0.785, 0.811, 0.886, 0.957, 1.000]]),
+}
+for _table in SCS_TYPES.values():
+    _table.setflags(write=False)
 
 #: NOAA Atlas 14 point estimate of the Ann Arbor 24-h / 10-yr depth the paper's code used
 #: (3.26 in), in mm.
@@ -115,6 +148,154 @@ def lognormal_depths(mean: float, std: float, n: int, seed: int | np.random.Gene
     return rng.lognormal(math.log(mean) - sigma2 / 2.0, math.sqrt(sigma2), n)
 
 
+def scs_peak_hour(kind: str) -> float:
+    """Hour of the 24-h curve's peak: the middle of the steepest segment of its table."""
+    table = SCS_TYPES[kind]
+    k = int(np.argmax(np.diff(table[:, 1]) / np.diff(table[:, 0])))
+    return float(0.5 * (table[k, 0] + table[k + 1, 0]))
+
+
+def scs_hyetograph(depth: float, kind: str = "II", duration_hours: float = 24.0, step_minutes: int = 5,
+                   n_steps: int | None = None, window: str = "nested") -> np.ndarray:
+    r"""An SCS hyetograph of type ``kind`` (:data:`SCS_TYPES`), its integral exactly ``depth``.
+
+    The SCS curves are built *nested* (TR-55: the window of the 24-h curve around its peak
+    holds the depth of that shorter duration), so a storm shorter than 24 h is the
+    ``duration_hours`` of the curve around the peak, renormalized to ``depth`` (``window="nested"``, the default;
+    the window starts at ``t_p (1 - D / 24)`` for the peak hour ``t_p`` (:func:`scs_peak_hour`)
+    and duration ``D``, so the peak falls at the same fraction ``t_p / 24`` of the storm).
+    The peak intensity then hardly depends on the duration (type II, 5-min steps, 3.75 in
+    in 6 h: 6.5 in/h, gamma's own storm 7.3 in/h). ``window="stretch"`` squeezes the whole
+    24-h curve into the duration instead (:func:`scs_type_ii`'s way; a 6-h type II storm then
+    peaks at 4x the 24-h intensity, 14 in/h for 3.75 in). The curve is interpolated
+    linearly at the step boundaries; dry steps after the storm up to ``n_steps``.
+
+    Args:
+        depth: Storm depth, >= 0.
+        kind: ``"I"``, ``"IA"``, ``"II"`` or ``"III"``.
+        duration_hours: Storm duration, > 0 and <= 24, a whole number of steps.
+        step_minutes: Step of the hyetograph in whole minutes.
+        n_steps: Length of the returned series (default: the storm's own steps).
+        window: ``"nested"`` or ``"stretch"``.
+
+    Returns:
+        ``n_steps`` array of intensities (depth units per hour).
+    """
+    if kind not in SCS_TYPES:
+        raise ValueError(f"unknown SCS type {kind!r}; choose among {', '.join(SCS_TYPES)}")
+    if window not in ("nested", "stretch"):
+        raise ValueError(f"window must be 'nested' or 'stretch', got {window!r}")
+    steps = _n_steps(duration_hours, step_minutes)
+    if window == "nested" and duration_hours > 24.0 + 1e-12:
+        raise ValueError(f"a nested SCS storm lasts at most 24 h, got {duration_hours!r}")
+    depth = float(depth)
+    if not math.isfinite(depth) or depth < 0.0:
+        raise ValueError(f"depth must be finite and >= 0, got {depth!r}")
+    n_steps = steps if n_steps is None else _positive_int(n_steps, "n_steps")
+    if n_steps < steps:
+        raise ValueError(f"n_steps={n_steps} is shorter than the {steps}-step storm")
+    table = SCS_TYPES[kind]
+    if window == "stretch":
+        edges = np.arange(steps + 1) * (24.0 / steps)
+    else:
+        start = scs_peak_hour(kind) * (1.0 - duration_hours / 24.0)
+        edges = start + np.arange(steps + 1) * (duration_hours / steps)
+    mass = np.interp(edges, table[:, 0], table[:, 1])
+    fraction = np.diff(mass) / (mass[-1] - mass[0])
+    return np.pad(fraction * depth / (step_minutes / 60.0), (0, n_steps - steps))
+
+
+def design_storm_draws(
+    n_storms: int,
+    mean_depth: float,
+    depth_cv: float = 0.25,
+    seed: int = 0,
+    design_hours: float = 6.0,
+    duration_range: tuple[float, float] = (3.0, 12.0),
+    duration_exponent: float = 0.25,
+    types: Sequence[str] = ("I", "IA", "II", "III"),
+    max_gradient: float = 0.3,
+    step_minutes: int = 5,
+) -> dict[str, np.ndarray]:
+    r"""The random parameters of :meth:`StormEnsemble.perturbed_design`, drawn in this order
+    from one ``numpy.random.default_rng(seed)``:
+
+    - ``design_depth``: lognormal, mean ``mean_depth``, std ``depth_cv * mean_depth`` (the
+      depth the storm would have at the design duration);
+    - ``duration_hours``: uniform on ``duration_range``, rounded to whole steps;
+      ``depth = design_depth * (duration_hours / design_hours) ** duration_exponent``
+      (a longer storm of the same frequency is deeper, less intense);
+    - ``type``: uniform among ``types`` (index into it);
+    - ``gradient`` uniform on ``[0, max_gradient]`` and ``direction`` uniform on
+      ``[0, 2 pi)``: a linear field of relative depth ``1 + gradient * (u . r) / R`` across
+      the gages (``u`` the direction, ``r`` a gage's offset from the gages' centroid, ``R``
+      the largest ``|r|``), i.e. a gage's depth differs from the centroid's by up to ``+-gradient``.
+
+    Args:
+        n_storms: Number of storms, >= 1.
+        mean_depth: Mean depth at the design duration.
+        depth_cv: Coefficient of variation of that depth, >= 0.
+        seed: Seed: the same seed gives the same draws.
+        design_hours: The design duration.
+        duration_range: ``(shortest, longest)`` duration in hours.
+        duration_exponent: Exponent of the depth-duration law, >= 0.
+        types: SCS types to draw from (keys of :data:`SCS_TYPES`).
+        max_gradient: Largest relative depth difference from the centroid, in [0, 1).
+        step_minutes: Step the durations are rounded to.
+
+    Returns:
+        ``{name: n_storms array}`` with ``design_depth``, ``depth``, ``duration_hours``,
+        ``type`` (int index into ``types``), ``gradient``, ``direction``.
+    """
+    n_storms = _positive_int(n_storms, "n_storms")
+    step_minutes = _positive_int(step_minutes, "step_minutes")
+    lo, hi = (float(v) for v in duration_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+        raise ValueError(f"duration_range must be 0 < shortest <= longest, got {duration_range!r}")
+    if not (math.isfinite(duration_exponent) and duration_exponent >= 0.0):
+        raise ValueError(f"duration_exponent must be finite and >= 0, got {duration_exponent!r}")
+    if not types or any(t not in SCS_TYPES for t in types):
+        raise ValueError(f"types must be among {', '.join(SCS_TYPES)}, got {types!r}")
+    if not (math.isfinite(max_gradient) and 0.0 <= max_gradient < 1.0):
+        raise ValueError(f"max_gradient must be in [0, 1), got {max_gradient!r}")
+    if not (math.isfinite(design_hours) and design_hours > 0.0):
+        raise ValueError(f"design_hours must be finite and > 0, got {design_hours!r}")
+    rng = np.random.default_rng(_seed(seed))
+    design = lognormal_depths(mean_depth, depth_cv * mean_depth, n_storms, rng)
+    step_hours = step_minutes / 60.0
+    duration = np.maximum(np.round(rng.uniform(lo, hi, n_storms) / step_hours), 1.0) * step_hours
+    kind = rng.integers(0, len(types), n_storms)
+    gradient = rng.uniform(0.0, max_gradient, n_storms)
+    direction = rng.uniform(0.0, 2.0 * math.pi, n_storms)
+    depth = design * (duration / design_hours) ** duration_exponent
+    return {"design_depth": design, "depth": depth, "duration_hours": duration, "type": kind,
+            "gradient": gradient, "direction": direction}
+
+
+def gradient_factors(coordinates: dict[str, tuple[float, float]], gradient: np.ndarray,
+                     direction: np.ndarray) -> dict[str, np.ndarray]:
+    r"""Relative depths of a linear rain field at each gage (see :func:`design_storm_draws`).
+
+    Args:
+        coordinates: ``{gage: (x, y)}``, at least one gage.
+        gradient: ``n_storms`` largest relative differences, in [0, 1).
+        direction: ``n_storms`` directions of increasing rain (radians).
+
+    Returns:
+        ``{gage: n_storms factors}``, their mean over the gages exactly 1 (up to rounding).
+    """
+    names = list(coordinates)
+    if not names:
+        raise ValueError("coordinates is empty: give at least one gage")
+    xy = np.array([coordinates[g] for g in names], dtype=np.float64).reshape(len(names), 2)
+    r = xy - xy.mean(axis=0)
+    reach = float(np.sqrt((r ** 2).sum(axis=1)).max())
+    r = r / reach if reach > 0 else r
+    u = np.column_stack([np.cos(direction), np.sin(direction)])  # n_storms x 2
+    fields = 1.0 + np.asarray(gradient, dtype=np.float64)[:, None] * (u @ r.T)  # n_storms x n_gages
+    return {g: fields[:, j].copy() for j, g in enumerate(names)}
+
+
 @dataclass(frozen=True, eq=False)
 class StormEnsemble:
     r"""``n_storms`` hyetographs on the same ``n_steps`` steps of ``step_minutes``.
@@ -125,11 +306,16 @@ class StormEnsemble:
             ``[k * step_minutes, (k + 1) * step_minutes)`` from the start of the run.
         step_minutes: Length of a step in whole minutes.
         names: One name per storm (default ``storm_00``, ``storm_01``, ...).
+        gage_factors: ``{gage id: n_storms array}`` of relative depths, > 0: gage ``g``
+            reads ``gage_factors[g][k] * intensity[k]`` in storm ``k`` (a storm that varies
+            in space); a gage not named reads ``intensity[k]``. Empty by default (the same
+            rain on every gage).
     """
 
     intensity: np.ndarray
     step_minutes: int
     names: tuple[str, ...] = field(default=())
+    gage_factors: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self):
         x = np.array(self.intensity, dtype=np.float64)
@@ -148,6 +334,16 @@ class StormEnsemble:
         if len(set(names)) != len(names) or any(n == "minute" or not n or "," in n for n in names):
             raise ValueError(f"storm names must be distinct, non-empty, without commas, not 'minute': {names}")
         object.__setattr__(self, "names", names)
+        factors = {}
+        for gage, values in dict(self.gage_factors).items():
+            f = np.array(values, dtype=np.float64).reshape(-1)
+            if len(f) != x.shape[0] or not np.all(np.isfinite(f)) or np.any(f <= 0.0):
+                raise ValueError(f"gage_factors[{gage!r}] must be {x.shape[0]} finite factors > 0, got {values!r}")
+            if not str(gage) or "," in str(gage) or str(gage) != str(gage).strip():
+                raise ValueError(f"gage ids must be non-empty, without commas or blanks around, got {gage!r}")
+            f.setflags(write=False)
+            factors[str(gage)] = f
+        object.__setattr__(self, "gage_factors", factors)
 
     # --- generators ----------------------------------------------------------------------
 
@@ -188,6 +384,42 @@ class StormEnsemble:
         rows = [scs_type_ii(d, duration_hours, step_minutes) for d in depths]
         return cls(np.vstack(rows), step_minutes)
 
+    @classmethod
+    def perturbed_design(
+        cls,
+        n_storms: int,
+        mean_depth: float,
+        gages: dict[str, tuple[float, float]] | None = None,
+        depth_cv: float = 0.25,
+        seed: int = 0,
+        design_hours: float = 6.0,
+        duration_range: tuple[float, float] = (3.0, 12.0),
+        duration_exponent: float = 0.25,
+        types: Sequence[str] = ("I", "IA", "II", "III"),
+        max_gradient: float = 0.3,
+        step_minutes: int = 5,
+    ) -> StormEnsemble:
+        r"""Perturbed design storms: depth, duration, SCS type and a spatial gradient drawn
+        per storm (:func:`design_storm_draws`, whose arguments these are).
+
+        Storm ``k`` is :func:`scs_hyetograph` of ``depth[k]``, ``types[type[k]]`` and
+        ``duration_hours[k]``, dry after its end up to the longest duration of the range; on
+        gage ``g`` of ``gages`` (``{id: (x, y)}``, e.g. the network's ``[SYMBOLS]``) it is
+        scaled by the linear field's factor (:func:`gradient_factors`; None: the same rain
+        everywhere).
+
+        Returns:
+            The ensemble, storms in the order drawn, named ``storm_00``...
+        """
+        draws = design_storm_draws(n_storms, mean_depth, depth_cv=depth_cv, seed=seed, design_hours=design_hours,
+                                   duration_range=duration_range, duration_exponent=duration_exponent,
+                                   types=types, max_gradient=max_gradient, step_minutes=step_minutes)
+        width = _n_steps(math.ceil(max(duration_range) * 60.0 / step_minutes) * step_minutes / 60.0, step_minutes)
+        rows = [scs_hyetograph(d, types[int(t)], float(h), step_minutes, n_steps=width)
+                for d, t, h in zip(draws["depth"], draws["type"], draws["duration_hours"])]
+        factors = {} if not gages else gradient_factors(gages, draws["gradient"], draws["direction"])
+        return cls(np.vstack(rows), step_minutes, gage_factors=factors)
+
     # --- views ---------------------------------------------------------------------------
 
     @property
@@ -213,6 +445,11 @@ class StormEnsemble:
         """``n_storms`` peak intensities."""
         return self.intensity.max(axis=1)
 
+    def gage_intensity(self, index: int, gage: str) -> np.ndarray:
+        """The ``n_steps`` intensities gage ``gage`` reads in storm ``index``."""
+        factor = self.gage_factors.get(gage)
+        return self.intensity[index] if factor is None else self.intensity[index] * factor[index]
+
     def features(self) -> dict[str, np.ndarray]:
         r"""Numbers that describe each storm, for models that generalize across storms.
 
@@ -220,14 +457,17 @@ class StormEnsemble:
             ``{name: n_storms array}``: ``depth`` (depth units), ``peak`` (peak intensity,
             per hour), ``centroid_minute`` (the rain's centre of mass in time, from the start
             of the run; 0 for a dry storm), ``peak_minute`` (middle of the first step of
-            peak intensity) and ``wet_minutes`` (minutes with rain).
+            peak intensity) and ``wet_minutes`` (minutes with rain); with ``gage_factors``
+            also ``rain_<gage>`` (the gage's relative depth) for each gage named.
         """
         x, step = self.intensity, self.step_minutes
         mid = (np.arange(self.n_steps) + 0.5) * step
         total = x.sum(axis=1)
         centroid = np.divide(x @ mid, total, out=np.zeros(self.n_storms), where=total > 0)
-        return {"depth": self.depths, "peak": self.peaks, "centroid_minute": centroid,
-                "peak_minute": mid[np.argmax(x, axis=1)], "wet_minutes": (x > 0).sum(axis=1) * float(step)}
+        out = {"depth": self.depths, "peak": self.peaks, "centroid_minute": centroid,
+               "peak_minute": mid[np.argmax(x, axis=1)], "wet_minutes": (x > 0).sum(axis=1) * float(step)}
+        out.update({f"rain_{g}": f.copy() for g, f in self.gage_factors.items()})
+        return out
 
     def __len__(self) -> int:
         return self.n_storms
@@ -236,17 +476,21 @@ class StormEnsemble:
         """A sub-ensemble: ``storms[:5]``, ``storms[[0, 3]]``."""
         rows = np.arange(self.n_storms)[index]
         rows = np.atleast_1d(rows)
-        return StormEnsemble(self.intensity[rows], self.step_minutes, tuple(self.names[i] for i in rows))
+        return StormEnsemble(self.intensity[rows], self.step_minutes, tuple(self.names[i] for i in rows),
+                             {g: f[rows] for g, f in self.gage_factors.items()})
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, StormEnsemble):
             return NotImplemented
         return (self.step_minutes == other.step_minutes and self.names == other.names
                 and self.intensity.shape == other.intensity.shape
-                and bool(np.array_equal(self.intensity, other.intensity)))
+                and bool(np.array_equal(self.intensity, other.intensity))
+                and list(self.gage_factors) == list(other.gage_factors)
+                and all(np.array_equal(f, other.gage_factors[g]) for g, f in self.gage_factors.items()))
 
     def __hash__(self):
-        return hash((self.step_minutes, self.names, self.intensity.tobytes()))
+        return hash((self.step_minutes, self.names, self.intensity.tobytes(),
+                     tuple((g, f.tobytes()) for g, f in self.gage_factors.items())))
 
     def __repr__(self) -> str:
         d = self.depths
@@ -256,7 +500,9 @@ class StormEnsemble:
     # --- plain data ----------------------------------------------------------------------
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        r"""Write the ensemble: ``minute`` (start of each step), then one column per storm.
+        r"""Write the ensemble: ``minute`` (start of each step), then one column per storm;
+        with ``gage_factors``, one more row per gage after the steps, its first cell
+        ``gage:<id>``, then the gage's factor in each storm.
 
         Returns:
             The path written.
@@ -267,6 +513,8 @@ class StormEnsemble:
             writer.writerow(["minute", *self.names])
             for k in range(self.n_steps):
                 writer.writerow([k * self.step_minutes, *(repr(float(v)) for v in self.intensity[:, k])])
+            for gage, f in self.gage_factors.items():
+                writer.writerow([f"gage:{gage}", *(repr(float(v)) for v in f)])
         return path
 
     @classmethod
@@ -281,6 +529,14 @@ class StormEnsemble:
         if len(rows) < 2 or not rows[0] or rows[0][0] != "minute" or len(rows[0]) < 2:
             raise ValueError(f"{path}: not a storm ensemble (header 'minute,<storm>,...' and one row per step)")
         names = tuple(rows[0][1:])
+        factor_rows = [r for r in rows[1:] if r and r[0].startswith("gage:")]
+        rows = [r for r in rows if not (r and r[0].startswith("gage:"))]
+        try:
+            factors = {r[0][5:]: [float(v) for v in r[1:]] for r in factor_rows}
+        except ValueError as exc:
+            raise ValueError(f"{path}: unreadable gage factors: {exc}") from None
+        if len(rows) < 2:
+            raise ValueError(f"{path}: not a storm ensemble (header 'minute,<storm>,...' and one row per step)")
         try:
             minutes = np.array([int(r[0]) for r in rows[1:]])
             values = np.array([[float(v) for v in r[1:]] for r in rows[1:]], dtype=np.float64)
@@ -291,7 +547,7 @@ class StormEnsemble:
         step = int(minutes[1] - minutes[0]) if len(minutes) > 1 else 60
         if minutes[0] != 0 or step < 1 or not np.array_equal(minutes, np.arange(len(minutes)) * step):
             raise ValueError(f"{path}: the 'minute' column must be 0, s, 2s, ... (equal steps from 0)")
-        return cls(values.T, step, names)
+        return cls(values.T, step, names, factors)
 
     @classmethod
     def from_events(cls, events: Sequence[str | os.PathLike], names: Sequence[str] | None = None) -> StormEnsemble:
@@ -383,7 +639,8 @@ class StormEnsemble:
             index: Storm index in ``[0, n_storms)``.
             gage: The rain gage(s) to rewrite, one id or several; default: every gage of
                 the network (:func:`rain_gages`). Each must read a TIMESERIES; the same
-                storm falls on all of them.
+                storm falls on all of them, scaled on each gage of ``gage_factors`` (such a
+                gage gets a series of its own, ``STORM_<id>``; the others keep theirs).
             drain_hours: Simulated hours after the storm, > 0, or None (the network's end).
 
         Returns:
@@ -412,9 +669,16 @@ class StormEnsemble:
         if shared:
             raise ValueError(f"rain gage(s) {', '.join(shared)} of {base_inp} read the same TIMESERIES as "
                              f"{', '.join(chosen)} and would get the storm too; name them as well")
+        unknown = [g for g in self.gage_factors if g not in gages]
+        if unknown:
+            raise ValueError(f"gage_factors name gage(s) {', '.join(unknown)} not in {base_inp}; its gages: "
+                             f"{', '.join(gages)}")
         source = base_inp
+        scaled = [g for g in dict.fromkeys(chosen) if g in self.gage_factors]
+        if scaled:  # each scaled gage reads a series of its own
+            source = _own_series(base_inp, path, scaled)
         for g in dict.fromkeys(chosen):
-            source = write_rain(source, path, self.intensity[index], self.step_minutes, gage=g,
+            source = write_rain(source, path, self.gage_intensity(index, g), self.step_minutes, gage=g,
                                 drain_hours=drain_hours)
         return Path(path)
 
@@ -437,7 +701,43 @@ def rain_gages(inp: str | os.PathLike) -> dict[str, str | None]:
     return gages
 
 
+def gage_coordinates(inp: str | os.PathLike) -> dict[str, tuple[float, float]]:
+    r"""``{gage id: (x, y)}`` of the network's ``[SYMBOLS]`` (the map coordinates of its gages).
+
+    Args:
+        inp: Path of the ``.inp``.
+    """
+    lines = Path(inp).read_text(errors="replace").splitlines()
+    out = {}
+    for i in sections(lines).get("SYMBOLS", []):
+        words = tokens(lines[i])
+        if len(words) >= 3:
+            out[words[0]] = (float(words[1]), float(words[2]))
+    return out
+
+
+def gages_in_use(inp: str | os.PathLike) -> list[str]:
+    r"""The rain gages some subcatchment of the network reads (``[SUBCATCHMENTS]``' second
+    column), in the order of :func:`rain_gages`."""
+    lines = Path(inp).read_text(errors="replace").splitlines()
+    used = {tokens(lines[i])[1] for i in sections(lines).get("SUBCATCHMENTS", []) if len(tokens(lines[i])) >= 2}
+    return [g for g in rain_gages(inp) if g in used]
+
+
 # --- helpers ----------------------------------------------------------------------------
+
+def _own_series(base_inp, path, gages: Sequence[str]) -> Path:
+    """Write ``base_inp`` to ``path`` with each of ``gages`` reading a series ``STORM_<id>``
+    (written next by ``write_rain``)."""
+    lines = Path(base_inp).read_text().splitlines()
+    for i in sections(lines).get("RAINGAGES", []):
+        words = tokens(lines[i])
+        if words and words[0] in gages:
+            lines[i] = " ".join(words[:5] + [f"STORM_{words[0]}"] + words[6:])
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
 
 def _positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:

@@ -3,7 +3,19 @@ import pytest
 from swmm.toolkit import shared_enum
 
 from stormbo.envs.simulation import _LOCK, _swmm, resolve_inp
-from stormbo.envs.storms import SCS_TYPE_II, StormEnsemble, lognormal_depths, rain_gages, scs_type_ii
+from stormbo.envs.storms import (
+    SCS_TYPE_II,
+    SCS_TYPES,
+    StormEnsemble,
+    design_storm_draws,
+    gage_coordinates,
+    gages_in_use,
+    lognormal_depths,
+    rain_gages,
+    scs_hyetograph,
+    scs_peak_hour,
+    scs_type_ii,
+)
 
 THETA = resolve_inp("pystorms:theta")
 
@@ -199,3 +211,195 @@ def _event(tmp_path):
     path = tmp_path / "event.csv"
     path.write_text("time,intensity\n0:00,1.5\n0:10,3.0\n0:20,0.5\n")
     return path
+
+
+# --- storms that differ in more than depth ---------------------------------------------------
+
+#: A few published ordinates of the 24-h mass curves (TR-55 1986; Chow, Maidment & Mays 1988,
+#: Table 14.4.1), typed in here independently of the module's tables.
+PUBLISHED = {"I": [(10.0, 0.515), (12.0, 0.682), (16.0, 0.830)], "IA": [(8.0, 0.425), (12.0, 0.664), (20.0, 0.906)],
+             "II": [(11.75, 0.357), (12.0, 0.663), (14.0, 0.820)], "III": [(11.5, 0.298), (12.0, 0.500), (20.0, 0.957)]}
+
+
+def _steepest_hours(kind):
+    """The segment ``(start, end)`` hours of the 24-h mass curve with the largest slope, from the table."""
+    table = SCS_TYPES[kind]
+    slopes = np.diff(table[:, 1]) / np.diff(table[:, 0])
+    k = int(np.argmax(slopes))
+    return table[k, 0], table[k + 1, 0]
+
+
+#: The steepest slope of each 24-h curve (fraction per hour), from the published ordinates:
+#: I 9.75-10 h (0.362 -> 0.515), IA 7-8 h (0.268 -> 0.425), II and III 11.75-12 h.
+PUBLISHED_SLOPE = {"I": (0.515 - 0.362) / 0.25, "IA": (0.425 - 0.268) / 1.0, "II": (0.663 - 0.357) / 0.25,
+                   "III": (0.500 - 0.339) / 0.25}
+
+
+@pytest.mark.parametrize("kind", ["I", "IA", "II", "III"])
+def test_every_scs_type_integrates_to_its_depth_and_follows_the_published_curve(kind):
+    i = scs_hyetograph(3.0, kind, duration_hours=24.0, step_minutes=5)
+    mass = np.concatenate([[0.0], np.cumsum(i) * 5 / 60]) / 3.0
+    assert mass[-1] == pytest.approx(1.0, rel=1e-12)
+    for hour, fraction in PUBLISHED[kind]:
+        assert mass[int(round(hour * 12))] == pytest.approx(fraction, abs=1e-12)
+    assert i == pytest.approx(scs_hyetograph(3.0, kind, 24.0, 5, window="stretch"), rel=1e-12)  # 24 h: the same
+    lo, hi = _steepest_hours(kind)
+    assert scs_peak_hour(kind) == (lo + hi) / 2
+    # 6 h nested: the 6 h of the 24-h curve around its peak, renormalized; padded with dry steps
+    short = scs_hyetograph(3.0, kind, duration_hours=6.0, step_minutes=5, n_steps=100)
+    assert short.shape == (100,) and short.sum() * 5 / 60 == pytest.approx(3.0, rel=1e-12)
+    assert np.all(short[:72] > 0) and np.all(short[72:] == 0)
+    start = (lo + hi) / 2 * (1 - 6 / 24)  # the window, from the table alone
+    table = SCS_TYPES[kind]
+    window_mass = np.interp([start, start + 6.0], table[:, 0], table[:, 1])
+    # its steepest 5 min hold the published steepest slope, over the window's share of the depth
+    assert short.max() == pytest.approx(3.0 * PUBLISHED_SLOPE[kind] / (window_mass[1] - window_mass[0]), rel=1e-9)
+    assert lo - start <= (np.argmax(short) + 0.5) * 5 / 60 <= hi - start
+    with pytest.raises(ValueError, match="unknown SCS type"):
+        scs_hyetograph(1.0, "IV")
+    with pytest.raises(ValueError, match="shorter"):
+        scs_hyetograph(1.0, kind, 6.0, 5, n_steps=71)
+    with pytest.raises(ValueError, match="window"):
+        scs_hyetograph(1.0, kind, 6.0, 5, window="centre")
+    assert np.array_equal(scs_hyetograph(3.0, "II", 6.0, 5, window="stretch"), scs_type_ii(3.0, 6.0, 5))
+
+
+COORDS = {"A": (0.0, 0.0), "B": (3.0, 0.0), "C": (0.0, 3.0)}
+
+
+def test_perturbed_design_storms_are_seeded_and_have_the_drawn_depth_duration_type_and_gradient():
+    kwargs = dict(depth_cv=0.25, design_hours=6.0, duration_range=(3.0, 12.0), duration_exponent=0.25,
+                  max_gradient=0.3)
+    a = StormEnsemble.perturbed_design(40, 3.75, gages=COORDS, seed=3, **kwargs)
+    assert a == StormEnsemble.perturbed_design(40, 3.75, gages=COORDS, seed=3, **kwargs)
+    assert a != StormEnsemble.perturbed_design(40, 3.75, gages=COORDS, seed=4, **kwargs)
+    draws = design_storm_draws(40, 3.75, seed=3, **kwargs)
+    # the draws, recomputed from one generator in the documented order
+    rng = np.random.default_rng(3)
+    s2 = np.log1p(0.25 ** 2)
+    design = rng.lognormal(np.log(3.75) - s2 / 2, np.sqrt(s2), 40)
+    hours = np.round(rng.uniform(3.0, 12.0, 40) * 12) / 12
+    kinds = rng.integers(0, 4, 40)
+    gradient, direction = rng.uniform(0, 0.3, 40), rng.uniform(0, 2 * np.pi, 40)
+    assert np.array_equal(draws["design_depth"], design) and np.array_equal(draws["type"], kinds)
+    assert draws["duration_hours"] == pytest.approx(hours, abs=1e-12)
+    assert np.array_equal(draws["gradient"], gradient) and np.array_equal(draws["direction"], direction)
+    assert set(kinds.tolist()) == {0, 1, 2, 3} and hours.min() >= 3.0 and hours.max() <= 12.0
+    assert a.n_steps == 144 and a.step_minutes == 5
+    # each storm: its depth is the design depth scaled to its duration, rain on exactly its duration,
+    # the peak in the steepest segment of its type's curve stretched to its duration
+    assert a.depths == pytest.approx(design * (hours / 6.0) ** 0.25, rel=1e-12)
+    f = a.features()
+    assert f["wet_minutes"] == pytest.approx(hours * 60, abs=1e-9)
+    for k in range(40):  # nested: the window starts at t_p (1 - D / 24)
+        lo, hi = _steepest_hours(["I", "IA", "II", "III"][kinds[k]])
+        start = (lo + hi) / 2 * (1 - hours[k] / 24)
+        assert (lo - start) * 60 <= f["peak_minute"][k] <= (hi - start) * 60
+    # the gradient: factor - 1 = g * (u . r) / R, from the centroid (1, 1); R = |(-1, 2)| = sqrt(5)
+    for gage, (x, y) in COORDS.items():
+        expected = 1 + gradient * (np.cos(direction) * (x - 1) + np.sin(direction) * (y - 1)) / np.sqrt(5)
+        assert a.gage_factors[gage] == pytest.approx(expected, rel=1e-12)
+        assert f[f"rain_{gage}"] == pytest.approx(expected, rel=1e-12)
+        assert np.all(np.abs(expected - 1) <= 0.3)
+    assert sum(a.gage_factors.values()) == pytest.approx(np.ones(40) * 3, rel=1e-12)
+    assert np.array_equal(a.gage_intensity(5, "B"), a.intensity[5] * a.gage_factors["B"][5])
+    assert StormEnsemble.perturbed_design(5, 3.75, seed=0).gage_factors == {}
+    for bad in [dict(duration_range=(0.0, 2.0)), dict(max_gradient=1.0), dict(types=("II", "V")),
+                dict(duration_exponent=-1.0)]:
+        with pytest.raises(ValueError):
+            design_storm_draws(3, 3.75, **bad)
+
+
+def test_gage_factors_round_trip_subset_and_are_validated(tmp_path):
+    a = StormEnsemble.perturbed_design(6, 3.75, gages=COORDS, seed=1)
+    path = a.to_csv(tmp_path / "s.csv")
+    b = StormEnsemble.from_csv(path)
+    assert b == a and list(b.gage_factors) == ["A", "B", "C"]
+    assert path.read_text().splitlines()[-1].startswith("gage:C,")
+    assert a != StormEnsemble(a.intensity, 5, a.names)  # the same hyetographs, uniform in space
+    sub = a[[1, 4]]
+    assert np.array_equal(sub.gage_factors["A"], a.gage_factors["A"][[1, 4]])
+    with pytest.raises(ValueError, match="gage_factors"):
+        StormEnsemble(a.intensity, 5, gage_factors={"A": np.ones(5)})
+    with pytest.raises(ValueError, match="gage_factors"):
+        StormEnsemble(a.intensity, 5, gage_factors={"A": -np.ones(6)})
+    with pytest.raises(ValueError, match="not in"):
+        a.write_inp(resolve_inp("pystorms:gamma"), tmp_path / "x.inp", 0)
+
+
+def _series(text):
+    """``{series name: [values]}`` of a written network's [TIMESERIES], and ``{gage: series}``."""
+    from stormbo.envs.inp import sections, tokens
+
+    lines = text.splitlines()
+    found = sections(lines)
+    series = {}
+    for i in found["TIMESERIES"]:
+        words = tokens(lines[i])
+        if words:
+            series.setdefault(words[0], []).append(float(words[-1]))
+    return series, {tokens(lines[i])[0]: tokens(lines[i])[5] for i in found["RAINGAGES"] if tokens(lines[i])}
+
+
+def test_a_storm_varying_in_space_rains_each_gages_share_on_its_subcatchments(tmp_path):
+    from stormbo.envs.inp import sections, tokens
+
+    gamma = resolve_inp("pystorms:gamma")
+    used = gages_in_use(gamma)
+    assert used == ["R9163", "R9164", "R9294"]  # the three gages gamma's 19 subcatchments read
+    coords = gage_coordinates(gamma)
+    assert len(coords) == 10 and coords["R9164"] == (41115.887, 64707.014)
+    storms = StormEnsemble.perturbed_design(3, 3.75, gages={g: coords[g] for g in used}, seed=2, max_gradient=0.3,
+                                            duration_range=(1.0, 2.0))
+    k = 1
+    text = storms.write_inp(gamma, tmp_path / "x.inp", k, drain_hours=1.0).read_text()
+    series, reads = _series(text)
+    for g in rain_gages(gamma):
+        values = series[reads[g]]
+        factor = storms.gage_factors[g][k] if g in used else 1.0
+        assert reads[g] == (f"STORM_{g}" if g in used else "DESIGN_10YR12HR_ALT")
+        # the written depth (intensity x 5 min, summed) is the drawn depth times the gage's factor
+        assert sum(values) * 5 / 60 == pytest.approx(storms.depths[k] * factor, rel=1e-12)
+    # and SWMM rains it: each subcatchment gets the intensity of its own gage
+    lines = text.splitlines()
+    gage_of = [tokens(lines[i])[1] for i in sections(lines)["SUBCATCHMENTS"] if tokens(lines[i])]
+    rain, minutes = _rain_of_every_subcatchment(str(tmp_path / "x.inp"))
+    inside = minutes < storms.duration_minutes - 1e-6
+    block = np.floor((minutes[inside] - 1e-9) / 5).astype(int)
+    expected = np.column_stack([storms.gage_intensity(k, g)[block] for g in gage_of])
+    assert rain[inside] == pytest.approx(expected, rel=1e-9)
+    assert len(set(np.round(storms.gage_factors[g][k], 12) for g in used)) == 3  # three different rains
+
+
+#: UncertainTheta's default storms as HEAD (12e408b) produced them: sha256 of the intensities'
+#: bytes, of the CSV, and of the written networks of storms 0, 7 and 19.
+THETA_HEAD = {"intensity": "d906bcbe9811e6eab35ba86f3bfcc958daab7864adeafbaa16533ac2b41a8a39",
+              "csv": "2172540d258fa3de962dda15c371dfe962747cc0f6292bc600e674c04a40b802",
+              0: "2dd4cd6cd8538e94707e027fb58cd36fbc6dfc47f306a9f8775f9cb54ae856f5",
+              7: "beb09886403002a929bb7a5e0edae38ce48be61a5a50cbf115cec7f6526a9756",
+              19: "7cd03924f65bd673d3c8dc1fcd7d4fd63693d2a2395033f09ef22568f33c3f9f"}
+
+
+def test_uncertain_thetas_storms_and_files_are_unchanged(tmp_path):
+    import hashlib
+    from pathlib import Path
+
+    from stormbo.envs.uncertain_theta import UncertainTheta, default_storms
+
+    storms = default_storms()
+    # an independent route: the lognormal draws and the Type II table interpolated by hand
+    rng = np.random.default_rng(0)
+    s2 = np.log1p(0.25 ** 2)
+    depths = rng.lognormal(np.log(25.4) - s2 / 2, np.sqrt(s2), 20)
+    hours = [0, 2, 4, 6, 7, 8, 8.5, 9, 9.5, 9.75, 10, 10.5, 11, 11.5, 11.75, 12, 12.5, 13, 13.5, 14, 16, 20, 24]
+    fraction = [0, .022, .048, .080, .098, .120, .133, .147, .163, .172, .181, .204, .235, .283, .357, .663, .735,
+                .772, .799, .820, .880, .952, 1.0]
+    expected = np.diff(np.interp(np.arange(289) / 12.0, hours, fraction))[None, :] * depths[:, None] * 12.0
+    assert storms.intensity == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    assert storms.gage_factors == {}
+    sha = lambda b: hashlib.sha256(b).hexdigest()  # noqa: E731
+    assert sha(storms.intensity.tobytes()) == THETA_HEAD["intensity"]
+    assert sha(storms.to_csv(tmp_path / "t.csv").read_bytes()) == THETA_HEAD["csv"]
+    with UncertainTheta(max_workers=0) as env:
+        for k in (0, 7, 19):
+            assert sha(Path(env.storm_inp(k)).read_bytes()) == THETA_HEAD[k]
