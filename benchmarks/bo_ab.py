@@ -48,8 +48,25 @@ class Synthetic:
         self.bounds = np.stack([np.zeros(d), np.ones(d)])
 
     def __call__(self, X: Any) -> np.ndarray:
-        X = np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64)
-        return self.f(np.atleast_2d(X)).reshape(-1, 1)
+        return self.f(_array(X)).reshape(-1, 1)
+
+
+class SyntheticTerms(Synthetic):
+    """A :class:`Synthetic` that is a known sum of named terms (``term_names``,
+    ``terms(X) -> n x n_terms``), as an ``SWMMEnv`` is; ``f(X)`` is unchanged (the terms sum
+    to it up to float rounding), so runs of variants that ignore the terms are the same."""
+
+    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray],
+                 terms: Callable[[np.ndarray], np.ndarray], term_names: tuple[str, ...]):
+        super().__init__(name, d, f)
+        self._terms, self.term_names = terms, tuple(term_names)
+
+    def terms(self, X: Any) -> np.ndarray:
+        return self._terms(_array(X))
+
+
+def _array(X: Any) -> np.ndarray:
+    return np.atleast_2d(np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64))
 
 
 def basins(X: np.ndarray) -> np.ndarray:
@@ -71,6 +88,24 @@ def basins(X: np.ndarray) -> np.ndarray:
         total += 1e3 * (X[:, i] < 0.12)
         upstream = release
     return total + 1.0
+
+
+def basins_terms(X: np.ndarray) -> np.ndarray:
+    """The terms of :func:`basins`, ``n x 7``: one per basin (its exceedance, flooding,
+    flooded plateau and water-left step, as gamma's three terms per basin) and the offset 1."""
+    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
+    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
+    terms = np.zeros((len(X), X.shape[1] + 1))
+    upstream = np.zeros(len(X))
+    for i in range(X.shape[1]):
+        inflow = load[i] + upstream
+        release = np.minimum(3.0 * X[:, i], inflow)
+        flood = np.maximum(inflow - release - cap[i], 0.0)
+        terms[:, i] = (100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
+                       + 1e3 * (X[:, i] < 0.12))
+        upstream = release
+    terms[:, -1] = 1.0
+    return terms
 
 
 _SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
@@ -102,6 +137,8 @@ def levy_heavy(X: np.ndarray) -> np.ndarray:
 
 
 SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (levy_heavy, 8)}
+#: synthetic problem -> (its terms, their names): those that are a known sum of terms.
+SYNTHETIC_TERMS = {"basins6": (basins_terms, tuple(f"basin {i + 1}" for i in range(6)) + ("offset",))}
 
 #: problem -> budget.
 PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30}
@@ -110,6 +147,8 @@ PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30}
 def make_problem(name: str) -> Any:
     if name in SYNTHETIC:
         f, d = SYNTHETIC[name]
+        if name in SYNTHETIC_TERMS:
+            return SyntheticTerms(name, d, f, *SYNTHETIC_TERMS[name])
         return Synthetic(name, d, f)
     from stormbo.envs import make_env
 
@@ -133,7 +172,16 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power"},
     "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}},
     "ts": {"acquisition": "ts"},
+    "composite": {"composite": True},  # grey-box: one GP per term, qLogEI of their known sum (MAP priors)
 }
+#: variants that need an objective made of terms (``term_names``); skipped on other problems.
+NEEDS_TERMS = {"composite"}
+
+
+def has_terms(problem: str) -> bool:
+    """Whether the problem is a known sum of terms: every SWMM scenario, and the synthetic
+    problems of :data:`SYNTHETIC_TERMS`."""
+    return problem not in SYNTHETIC or problem in SYNTHETIC_TERMS
 
 
 def options(variant: str, problem: Any) -> dict:
@@ -174,6 +222,12 @@ def run_dir(out: Path, problem: str, variant: str, seed: int) -> Path:
     return out / problem / variant / f"seed-{seed}"
 
 
+def seconds_per_iteration(path: Path) -> float:
+    """A finished run's mean wall time of one BO iteration (fit and acquisition), from its
+    ``result.json``."""
+    return float(json.loads((path / "result.json").read_text())["info"]["seconds_per_iteration"])
+
+
 def best_of(path: Path) -> float | None:
     result = path / "result.json"
     return json.loads(result.read_text())["best_y"] if result.exists() else None
@@ -191,13 +245,14 @@ def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str
     lines = [f"### {problem} (budget {PROBLEMS[problem]}; best value found by any run: "
              f"{'-' if known is None else f'{known:.6g}'})", "",
              "| variant | seeds | median | mean | std | within 2x of best | Wilcoxon p vs " + base
-             + " | wins / losses / ties vs " + base + " |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             + " | wins / losses / ties vs " + base + " | s / BO iteration (median of runs) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for v in variants:
         ys = np.array([y for y in best[v].values() if y is not None])
         if not len(ys):
-            lines.append(f"| {v} | 0 | | | | | | |")
+            lines.append(f"| {v} | 0 | | | | | | | |")
             continue
+        spi = [seconds_per_iteration(run_dir(out, problem, v, s)) for s in seeds if best[v][s] is not None]
         within = f"{np.mean(ys <= 2 * known):.0%}" if known is not None and known > 0 else ""
         p = wl = ""
         if v != base:
@@ -209,7 +264,8 @@ def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str
                 if np.any(~rel):
                     p = f"{wilcoxon(a, b).pvalue:.2g}"
         std = ys.std(ddof=1) if len(ys) > 1 else 0.0
-        lines.append(f"| {v} | {len(ys)} | {np.median(ys):.6g} | {ys.mean():.6g} | {std:.6g} | {within} | {p} | {wl} |")
+        lines.append(f"| {v} | {len(ys)} | {np.median(ys):.6g} | {ys.mean():.6g} | {std:.6g} | {within} | {p} | {wl} "
+                     f"| {np.median(spi):.3g} |")
     return "\n".join(lines)
 
 
@@ -270,9 +326,13 @@ def main() -> None:
         if name not in PROBLEMS:
             parser.error(f"unknown problem {name!r}; one of {', '.join(PROBLEMS)}")
     out = Path(args.out)
+    for v in variants:
+        for p in problems:
+            if v in NEEDS_TERMS and not has_terms(p):
+                print(f"skipping {v} on {p}: the problem is not a known sum of terms (no term_names)", flush=True)
     # seeds outermost: whatever is finished when the run is stopped is paired across variants
     tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in seeds for p in problems for v in variants
-             if best_of(run_dir(out, p, v, s)) is None]
+             if best_of(run_dir(out, p, v, s)) is None and (v not in NEEDS_TERMS or has_terms(p))]
     if tasks and not args.table_only:
         print(f"{len(tasks)} runs to do", flush=True)
         t0 = time.perf_counter()

@@ -108,6 +108,19 @@ def test_optimize_writes_its_files_resumes_and_extends(tmp_path, capsys, uncontr
     assert len(pd.read_csv(out / "evaluations.csv")) == 6  # 6 simulations in all, none repeated
 
 
+def test_composite_bo_from_the_command_line(tmp_path, capsys):
+    assert main(["optimize", "theta", "--optimizer", "random", "--composite", "--out", str(tmp_path / "r")]) == 2
+    assert "--composite applies to --optimizer bo only" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()  # refused before any simulation
+    out = tmp_path / "composite"
+    assert main(["optimize", "theta", "--composite", "--budget", "7", "--out", str(out)]) == 0
+    assert json.loads((out / "run.json").read_text())["composite"] is True
+    log = pd.read_csv(out / "evaluations.csv")
+    terms = log.filter(like="term ")
+    assert terms.shape == (7, 3)  # theta's FlowExceedance and two Flooding terms, each simulation's
+    assert np.allclose(terms.sum(axis=1), log["y"], rtol=1e-12, atol=0)  # they add up to the performance
+
+
 def test_n_init_is_for_bo_only(tmp_path, capsys):
     assert main(["optimize", "theta", "--optimizer", "ga", "--n-init", "3", "--out", str(tmp_path / "ga")]) == 2
     assert "--n-init applies to --optimizer bo only" in capsys.readouterr().err

@@ -146,6 +146,12 @@ class StormEnsembleEnv(SWMMEnv):
         storms = self.draw(len(x))
         return self.storm_values(x, storms, executor=executor, callback=callback)
 
+    def terms(self, X: ArrayLike, executor: Executor | None = None) -> np.ndarray:
+        """Refused: an evaluation's terms depend on the storm drawn for it (see
+        :meth:`storm_values`); the base network's terms would describe no storm of the ensemble."""
+        raise TypeError(f"{type(self).__name__}: the terms of an evaluation depend on its storm; "
+                        "simulate a storm with simulate(x, storm) or storm_values(X, storms)")
+
     def storm_values(self, X: ArrayLike, storms: ArrayLike | int, executor: Executor | None = None,
                      callback: Callback | None = None) -> np.ndarray:
         r"""Performance of row ``i`` of ``X`` under storm ``storms[i]`` (no draw).

@@ -131,6 +131,9 @@ class Result:
             "flow routing": ..., "quality": ...}`` (the report's "Continuity Error (%)";
             single precision, as the engine returns them).
         warnings: SWMM's warning lines of the run (only when ``Task.report`` is set).
+        terms: ``n_terms`` float64 array, the value of each term of the objective (in the
+            order of ``objective.terms``, named by ``objective.term_names``) from the same
+            run; ``value`` is their sum (``Objective.total``). None without an objective.
     """
 
     value: float | None
@@ -140,6 +143,7 @@ class Result:
     start: list | None = None
     continuity: dict = field(default_factory=dict)
     warnings: list | None = None
+    terms: np.ndarray | None = None
 
     @property
     def flow_routing_error(self) -> float:
@@ -164,14 +168,15 @@ def run(task: Task) -> Result:
         series, final, steps, elapsed, start, continuity, warnings = _simulate(
             task, reads, final_reads, tmp, with_time=bool(record)
         )
-    value = None
+    value = terms = None
     if objective is not None:
-        value = objective.value({**series, **{r: np.array([v]) for r, v in final.items()}})
+        terms = objective.term_values({**series, **{r: np.array([v]) for r, v in final.items()}})
+        value = objective.total(terms)  # objective.value of the same series, without reducing it twice
     out = {r: series[r] for r in record}
     if record:
         out.update({k: v for k, v in series.items() if isinstance(k, str)})  # a policy's "target LINK"
         out["elapsed"] = elapsed
-    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings)
+    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms)
 
 
 def resolve_inp(inp: str) -> str:

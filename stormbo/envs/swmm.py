@@ -248,6 +248,28 @@ class SWMMEnv:
         results = self._run([self._task(row) for row in x], executor, None if both else report)
         return np.array([r.value for r in results], dtype=np.float64)
 
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        """The names of the objective's ``n_terms`` terms (``objective.term_names``), the
+        columns of :meth:`terms`."""
+        return self.objective.term_names
+
+    def terms(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None) -> np.ndarray:
+        r"""Each term of the objective for each decision, from one simulation per decision.
+
+        Args:
+            X: ``n x d`` (or ``d``) array or tensor of settings inside ``bounds``.
+            executor: Where to run the simulations (default: the env's process pool).
+
+        Returns:
+            ``n x n_terms`` float64 array (columns named by :attr:`term_names`); each row
+            sums (``Objective.total``, left to right) to that decision's ``env(X)``. The
+            same terms reach :meth:`values`' ``result_callback`` as ``result.terms``.
+        """
+        x = self.check(X)
+        results = self._run([self._task(row) for row in x], executor)
+        return np.array([r.terms for r in results], dtype=np.float64).reshape(len(x), len(self.term_names))
+
     def check(self, X: ArrayLike | torch.Tensor) -> np.ndarray:
         r"""Validate decisions and return them as an ``n x d`` float64 array.
 

@@ -1,11 +1,12 @@
 r"""Optimizers behind one interface: ``Optimizer(objective, budget, seed, ...).run()``."""
 
-from stormbo.optim.base import BatchObjective, Evaluations, Objective, OptimizationResult, Optimizer, ResumeError
+from stormbo.optim.base import (BatchObjective, Evaluations, Objective, OptimizationResult, Optimizer, ResumeError,
+                                TermObjective)
 from stormbo.optim.ga import GeneticAlgorithm
 from stormbo.optim.random_search import RandomSearch
 from stormbo.optim.registry import OPTIMIZERS, make_optimizer
 
-__all__ = ["OPTIMIZERS", "make_optimizer", "Objective", "BatchObjective", "Optimizer", "OptimizationResult",
+__all__ = ["OPTIMIZERS", "make_optimizer", "Objective", "BatchObjective", "TermObjective", "Optimizer", "OptimizationResult",
            "Evaluations", "ResumeError", "GeneticAlgorithm", "RandomSearch"]
 
 from stormbo.optim.bo import BayesianOptimization  # noqa: E402  (imports torch and BoTorch)

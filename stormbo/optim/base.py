@@ -20,6 +20,13 @@ with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and
 plain function with ``f.bounds = ...``. An objective that also has the method of
 :class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
 evaluations persisted one by one as they finish.
+
+An objective that is a known sum of terms (:class:`TermObjective`: ``term_names``) also has
+each term of each evaluation recorded (``Evaluations.terms``, ``n x n_terms``, and one
+``term NAME`` column each in ``evaluations.csv``, read back on resume): an ``SWMMEnv``
+hands them over with each simulation's result (no extra simulation); a plain callable with
+``term_names`` is asked ``objective.terms(X)`` after ``objective(X)``. A batch objective
+without ``values(..., result_callback=...)`` (e.g. a storm ensemble) records none.
 """
 
 from __future__ import annotations
@@ -61,6 +68,20 @@ class BatchObjective(Objective, Protocol):
     def values(self, X: np.ndarray, callback: Callable[[int, float, float], None] | None = None) -> np.ndarray:
         r"""``n`` performances of ``X`` (``n x d``), calling ``callback(i, value, seconds)``
         for each row ``i`` as it finishes (in completion order)."""
+
+
+@runtime_checkable
+class TermObjective(Objective, Protocol):
+    r"""An :class:`Objective` that is a known sum of named terms (e.g. an ``SWMMEnv``).
+
+    Attributes:
+        term_names: The ``n_terms`` names of its terms.
+    """
+
+    term_names: tuple[str, ...]
+
+    def terms(self, X: Any) -> np.ndarray:
+        r"""``n x n_terms`` term values of ``X`` (``n x d``); each row sums to its value."""
 
 
 @dataclass
@@ -222,6 +243,10 @@ class Evaluations:
     Attributes:
         X: ``n x d`` array of the decisions evaluated so far (in evaluation order).
         y: ``n`` array of their performance.
+        terms: ``n x n_terms`` array of each term's value in each evaluation, for an
+            objective made of terms (:class:`TermObjective`; ``nan`` for evaluations read
+            back from a log older than the term columns), else ``n x 0``.
+        term_names: The ``n_terms`` names of the columns of ``terms`` (empty without terms).
         n_simulated: How many of them were computed by the objective in this process
             (the others were answered from disk by a resumed run).
         earlier_budgets: Budgets of the earlier runs that this one extends (ascending).
@@ -235,9 +260,14 @@ class Evaluations:
         self.continuity_errors: list[float] = []  # SWMM's flow-routing error (%) per evaluation, NaN if unknown
         values = getattr(objective, "values", None)
         self.reports_continuity = callable(values) and "result_callback" in inspect.signature(values).parameters
+        names = tuple(getattr(objective, "term_names", None) or ())
+        # terms from each simulation's result, or from a plain callable that computes them
+        has_terms = self.reports_continuity or (not callable(values) and callable(getattr(objective, "terms", None)))
+        self.term_names: tuple[str, ...] = names if has_terms else ()
+        self.terms = np.empty((0, len(self.term_names)))
         self.out, self.name = out, name
         self.n_simulated = 0
-        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume)
+        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names)
         self.stored = {} if self.log is None else self.log.stored
         self.earlier_budgets: list[int] = [] if self.log is None else self.log.earlier_budgets
         self._best = math.inf
@@ -281,6 +311,7 @@ class Evaluations:
         self._check_bounds(X)
         first = self.n
         y, seconds, errors = np.full(len(X), np.nan), np.zeros(len(X)), np.full(len(X), np.nan)
+        terms = np.full((len(X), len(self.term_names)), np.nan)
         todo = []
         for i, x in enumerate(X):
             stored = self.stored.get(first + i)
@@ -293,16 +324,19 @@ class Evaluations:
                     f"proposes x={x.tolist()}: the run's settings or software changed"
                 )
             y[i], seconds[i], errors[i] = stored[1], stored[2], stored[3]
+            terms[i] = stored[4]
             self._progress(y[i])
 
-        def done(j: int, value: float, secs: float, error: float = math.nan) -> None:
+        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
             i = todo[j]
             y[i], seconds[i], errors[i] = value, secs, error
+            if row is not None:
+                terms[i] = np.asarray(row, dtype=np.float64).reshape(-1)
             if self.log is not None:
-                self.log.append(first + i, X[i], value, secs, error)
+                self.log.append(first + i, X[i], value, secs, error, terms[i])
             self._progress(value)
 
         if todo:
@@ -320,6 +354,7 @@ class Evaluations:
         self.y = np.concatenate([self.y, y])
         self.seconds.extend(seconds.tolist())
         self.continuity_errors.extend(errors.tolist())
+        self.terms = np.vstack([self.terms, terms])
         return y
 
     def _check_bounds(self, X: np.ndarray) -> None:
@@ -341,9 +376,10 @@ class Evaluations:
                 reported.add(j)
                 done(j, float(value), float(secs))
 
-            def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: its continuity too
+            def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: continuity, terms
                 reported.add(j)
-                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error))
+                row = getattr(result, "terms", None) if self.term_names else None
+                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row)
 
             if self.reports_continuity:
                 values = self.objective.values(X, result_callback=report_result)
@@ -362,8 +398,14 @@ class Evaluations:
         if values.shape not in ((len(X), 1), (len(X),)):
             raise ValueError(f"the objective returned shape {values.shape} for {len(X)} decisions; expected n x 1")
         secs = (time.perf_counter() - t0) / len(X)
+        rows = [None] * len(X)
+        if self.term_names:  # a plain callable that also computes its terms
+            rows = np.asarray(self.objective.terms(X), dtype=np.float64)
+            if rows.shape != (len(X), len(self.term_names)):
+                raise ValueError(f"the objective's terms have shape {rows.shape} for {len(X)} decisions; "
+                                 f"expected n x n_terms = {len(X)} x {len(self.term_names)}")
         for j, value in enumerate(values.reshape(-1)):
-            done(j, float(value), secs)
+            done(j, float(value), secs, math.nan, rows[j])
 
     def _progress(self, value: float) -> None:
         self._best = min(self._best, float(value))

@@ -40,6 +40,12 @@ default GP (with its dimension-scaled lengthscale prior) does no better there (0
 objectives whose scale matters (the storm-ensemble experiment). Everything here maximizes
 ``-transform(y)``.
 
+Composite (grey-box) BO, ``composite=True``: for an objective that is a known sum of terms
+(an ``SWMMEnv``: ``term_names``; the evaluation path records each simulation's terms), one
+GP per term on ``Bilog`` of the term and the acquisition of their sum through an MC
+objective (:mod:`stormbo.optim.composite`; Astudillo & Frazier 2019). ``transform`` then
+plays no part: the sum is improved on ``-Bilog(y)``.
+
 Determinism: every random step (Sobol design, model fits, MC samplers, raw samples of
 ``optimize_acqf``) is seeded from ``seed`` and the iteration number, so the same seed gives
 the same history bit for bit on the same machine, and a resumed run replays itself. A
@@ -61,7 +67,9 @@ from torch.quasirandom import SobolEngine
 from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition,
                                  thompson_sampling)
 from stormbo.models import MODELS
+from stormbo.models.utils import jitter_context
 from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
+from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
 
 
 def _rank(y: np.ndarray) -> np.ndarray:
@@ -141,6 +149,11 @@ class BayesianOptimization(Optimizer):
             ``docs/bo_ab.md`` (gamma, 30 seeds: median best 354 against 997 for the
             prior-free fit, 22 wins of 30, Wilcoxon p = 0.0024; 31 wins, 13 losses on the
             five-problem suite); ``{"priors": None}`` is the prior-free maximum likelihood.
+        composite: Grey-box BO (:mod:`stormbo.optim.composite`): model each term of the
+            objective (``objective.term_names``; an ``SWMMEnv`` has them) with its own GP
+            and acquire on their known sum (qLogEI of ``-Bilog(sum)``; ``acquisition``
+            ``logei``, ``qlogei`` or ``qlognei``, ``model="gp"``). Default False: one GP of
+            the transformed performance. An objective without terms is refused.
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -169,6 +182,7 @@ class BayesianOptimization(Optimizer):
         mc_samples: int = 256,
         model_options: dict | None = None,
         deduplicate: bool = True,
+        composite: bool = False,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, **kwargs)
@@ -197,12 +211,24 @@ class BayesianOptimization(Optimizer):
         if model == "gp":
             self.model_options.setdefault("priors", "dim-scaled")
         self.deduplicate = bool(deduplicate)
+        self.composite = bool(composite)
+        if self.composite:
+            names = tuple(getattr(objective, "term_names", None) or ())
+            if not names or not callable(getattr(objective, "terms", None)):
+                name = getattr(objective, "name", objective)
+                raise ValueError(f"composite BO models the terms of the objective, but {name!r} has none "
+                                 "(no term_names / terms(X), as an SWMMEnv has)")
+            if model != "gp":
+                raise ValueError(f"composite BO fits one GP per term (model='gp'), got model={model!r}")
+            if acquisition not in COMPOSITE_ACQUISITIONS:
+                raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, "
+                                 f"got {acquisition!r}")
 
     def config(self) -> dict:
         return {**super().config(), "n_init": self.n_init, "model": self.model, "acquisition": self.acquisition,
                 "q": self.q, "transform": self.transform, "num_restarts": self.num_restarts,
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
-                "deduplicate": self.deduplicate}
+                "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {})}
 
     def _adopt(self, saved: dict) -> None:
         # a run extended to a larger budget keeps the initial design it started with
@@ -224,11 +250,18 @@ class BayesianOptimization(Optimizer):
         model = MODELS[self.model](train_X, train_Y, bounds=bounds, seed=seed, **self.model_options).fit()
         return model, train_X, train_Y
 
-    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int) -> np.ndarray:
-        r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``)."""
+    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int,
+                terms: np.ndarray | None = None) -> np.ndarray:
+        r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``; for
+        ``composite``, ``terms``: their ``n x n_terms`` term values)."""
         seed = self._seed(iteration)
-        model, train_X, train_Y = self.fit(X, y, seed)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
+        if self.composite:
+            if terms is None:
+                raise ValueError("composite BO proposes from the terms of the evaluations: pass terms (n x n_terms)")
+            candidates = self._propose_composite(X, y, terms, q, seed, bounds)
+            return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
+        model, train_X, train_Y = self.fit(X, y, seed)
         if self.acquisition == "ts":
             candidates = thompson_sampling(model, bounds, q=q, seed=seed)
         else:
@@ -238,6 +271,19 @@ class BayesianOptimization(Optimizer):
                                                  raw_samples=self.raw_samples, seed=seed)
         candidates = candidates.numpy()
         return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
+
+    def _propose_composite(self, X: np.ndarray, y: np.ndarray, terms: np.ndarray, q: int, seed: int,
+                           bounds: torch.Tensor) -> np.ndarray:
+        """``q x d`` candidates of composite BO (a fresh Sobol batch if no term varies yet)."""
+        fitted = fit_terms(X, terms, self.bounds, seed)
+        if fitted.model is None:
+            unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
+            return from_unit(unit, self.bounds)
+        acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
+        with jitter_context(fitted.jitter):
+            candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
+                                                 raw_samples=self.raw_samples, seed=seed)
+        return candidates.numpy()
 
     def _no_repeats(self, candidates: np.ndarray, X: np.ndarray, seed: int) -> np.ndarray:
         r"""Replace candidates that repeat an evaluated decision (or each other) by fresh
@@ -280,13 +326,17 @@ class BayesianOptimization(Optimizer):
         return int(np.random.SeedSequence([self.seed, iteration]).generate_state(1)[0])
 
     def _optimize(self, evaluations: Evaluations) -> dict:
+        if self.composite and not evaluations.term_names:
+            raise ValueError(f"composite BO needs the terms of each evaluation, which {self.objective!r} does not "
+                             "report (an SWMMEnv reports them through values(..., result_callback=...))")
         n_sobol = min(max(self.n_init - evaluations.n, 0), evaluations.remaining)  # after initial_X, if any
         if n_sobol:
             evaluations.evaluate(self.initial_design(n_sobol))
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration)
+            terms = evaluations.terms if self.composite else None
+            X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration, terms)
             seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1

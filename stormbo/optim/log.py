@@ -1,8 +1,10 @@
 r"""The on-disk record of a run: ``DIR/run.json`` (its settings) and ``DIR/evaluations.csv``
 (one line per evaluation, appended, flushed and synced as soon as it completes: ``evaluation,
-y, seconds, x_0 .. x_{d-1}, continuity_error``, the last SWMM's flow-routing continuity error
-in percent, ``nan`` for objectives that do not report one; a file written before that column
-existed is read as it is and given the column, ``nan``, when resumed).
+y, seconds, x_0 .. x_{d-1}``, then for an objective made of terms one column per term
+(``term NAME``: the term's value in that evaluation, e.g. ``term Flooding 1``), then
+``continuity_error``, SWMM's flow-routing continuity error in percent, ``nan`` for
+objectives that do not report one; a file written before a column existed is read as it is
+and given the column, ``nan``, when resumed).
 
 A run found on disk is resumed only if its settings match the run asked for; its budget may
 be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
@@ -37,17 +39,22 @@ class EvaluationLog:
         budget: The run's budget.
         config: Plain data identifying the run (``budget`` included).
         resume: Continue a run found in ``out`` instead of refusing to overwrite it.
+        term_names: The names of the objective's terms (one ``term NAME`` column each),
+            empty for an objective without terms.
 
     Attributes:
-        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error)}`` read back
-            from disk.
+        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}``
+            read back from disk (``terms``: ``n_terms`` array, ``nan`` where the log has
+            no such column).
         earlier_budgets: Budgets of the earlier runs this one extends (ascending).
     """
 
     FILE = "evaluations.csv"
 
-    def __init__(self, out: str | Path, d: int, budget: int, config: dict, resume: bool = False):
+    def __init__(self, out: str | Path, d: int, budget: int, config: dict, resume: bool = False,
+                 term_names: tuple[str, ...] = ()):
         out = Path(out)
+        self.term_names = tuple(term_names)
         out.mkdir(parents=True, exist_ok=True)
         self.out, self.stored, self.earlier_budgets = out, {}, []
         log, run = out / self.FILE, out / "run.json"
@@ -68,9 +75,9 @@ class EvaluationLog:
             if saved_budget is not None and saved_budget < budget:
                 earlier.append(int(saved_budget))
             _truncate_partial_line(log)
-            self.stored = read_log(log, d) if log.exists() else {}
-            if log.exists() and log.stat().st_size and _header(log) == _columns(d)[:-1]:
-                _add_continuity_column(log, d)  # written before the column existed
+            self.stored = read_log(log, d, self.term_names) if log.exists() else {}
+            if log.exists() and log.stat().st_size and _header(log) != _columns(d, self.term_names):
+                _add_missing_columns(log, d, self.term_names)  # written before a column existed
             if self.stored and max(self.stored) >= budget:
                 raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
             self.earlier_budgets = sorted(set(earlier))
@@ -81,14 +88,18 @@ class EvaluationLog:
         self._file = open(log, "a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(_columns(d))
+            self._writer.writerow(_columns(d, self.term_names))
             self._sync()
 
     def append(self, index: int, x: np.ndarray, value: float, seconds: float,
-               continuity_error: float = float("nan")) -> None:
-        """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact)."""
+               continuity_error: float = float("nan"), terms: np.ndarray | None = None) -> None:
+        """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact);
+        ``terms`` (``n_terms``) are the term values, ``nan`` when not given."""
+        terms = np.full(len(self.term_names), np.nan) if terms is None else np.asarray(terms, dtype=np.float64)
+        if terms.shape != (len(self.term_names),):
+            raise ValueError(f"expected {len(self.term_names)} term values, got shape {terms.shape}")
         self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x]
-                              + [repr(float(continuity_error))])
+                              + [repr(float(v)) for v in terms] + [repr(float(continuity_error))])
         self._sync()
 
     def close(self) -> None:
@@ -99,16 +110,23 @@ class EvaluationLog:
         os.fsync(self._file.fileno())
 
 
-def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, float, float]]:
-    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error)}`` from an evaluations log.
+def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
+             ) -> dict[int, tuple[np.ndarray, float, float, float, np.ndarray]]:
+    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}`` from an
+    evaluations log (``x``: ``d`` array, ``terms``: ``n_terms`` array).
 
     Read with pandas with round-trip floats (every value exactly as written); a last line
-    cut by a kill is left out. A log without the ``continuity_error`` column (written by
-    an earlier version) reads as ``nan`` errors.
+    cut by a kill is left out. A log without the ``continuity_error`` column or without
+    the term columns (written by an earlier version) reads as ``nan`` there.
 
     Args:
         path: The ``evaluations.csv`` file.
         d: Number of decision variables (columns ``x_0 .. x_{d-1}``).
+        term_names: The objective's term names (columns ``term NAME``; ``()``: none);
+            default None: the term columns the file has.
+
+    Raises:
+        ResumeError: the log has other columns (e.g. another objective's terms).
     """
     path = Path(path)
     text = path.read_text()
@@ -116,20 +134,38 @@ def read_log(path: str | Path, d: int) -> dict[int, tuple[np.ndarray, float, flo
         text = text[: text.rfind("\n") + 1]
     if not text.strip():
         return {}
-    columns = _columns(d)
     frame = pd.read_csv(io.StringIO(text), **_ROUND_TRIP)
-    if list(frame.columns) == columns[:-1]:
-        frame["continuity_error"] = np.nan
-    if list(frame.columns) != columns:
+    if term_names is None:
+        term_names = tuple(c[len("term "):] for c in frame.columns if c.startswith("term "))
+    columns = _columns(d, term_names)
+    if not _upgradable(list(frame.columns), d, term_names):
         raise ResumeError(f"{path} has columns {list(frame.columns)}; expected {columns}")
-    frame = frame.dropna(subset=columns[:-1])
-    X = frame[columns[3:-1]].to_numpy(dtype=np.float64)
-    return {int(e) - 1: (X[k], float(v), float(s), float(c)) for k, (e, v, s, c) in
+    for name in columns:
+        if name not in frame.columns:
+            frame[name] = np.nan
+    required = columns[:3 + d]
+    frame = frame.dropna(subset=required)
+    X = frame[required[3:]].to_numpy(dtype=np.float64)
+    T = frame[[_term_column(n) for n in term_names]].to_numpy(dtype=np.float64).reshape(len(frame), len(term_names))
+    return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k]) for k, (e, v, s, c) in
             enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"]))}
 
 
-def _columns(d: int) -> list[str]:
-    return ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + ["continuity_error"]
+def _term_column(name: str) -> str:
+    return f"term {name}"
+
+
+def _columns(d: int, term_names: tuple[str, ...] = ()) -> list[str]:
+    return (["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + [_term_column(n) for n in term_names]
+            + ["continuity_error"])
+
+
+def _upgradable(header: list[str], d: int, term_names: tuple[str, ...]) -> bool:
+    """Whether ``header`` is the full header with some optional columns (the terms, all or
+    none, and ``continuity_error``) left out, in order: a log of an earlier version."""
+    columns = _columns(d, term_names)
+    base, terms = columns[:3 + d], columns[3 + d:-1]
+    return header in (base, base + terms, base + ["continuity_error"], columns)
 
 
 def _header(path: Path) -> list[str]:
@@ -137,18 +173,20 @@ def _header(path: Path) -> list[str]:
         return next(csv.reader(f), [])
 
 
-def _add_continuity_column(path: Path, d: int) -> None:
-    """Rewrite an old log (no ``continuity_error``) with the column, ``nan``, atomically."""
+def _add_missing_columns(path: Path, d: int, term_names: tuple[str, ...]) -> None:
+    """Rewrite an old log (no ``continuity_error``, or no term columns) with the full
+    header, the missing columns ``nan``, atomically."""
+    columns = _columns(d, term_names)
     tmp = path.with_suffix(".csv.tmp")
     with open(tmp, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(_columns(d))
+        writer.writerow(columns)
         with open(path, newline="") as old:
             rows = csv.reader(old)
-            next(rows)
+            where = {name: k for k, name in enumerate(next(rows))}
             for row in rows:
                 if row:
-                    writer.writerow(row + ["nan"])
+                    writer.writerow([row[where[name]] if name in where else "nan" for name in columns])
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)

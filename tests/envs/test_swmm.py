@@ -314,3 +314,29 @@ def test_re_applying_cannot_beat_a_rule_whose_condition_always_holds(tmp_path):
     with SWMMEnv(inp, ["1", "2"], Theta().objective, overridden="hold", max_workers=0) as env:
         held = env.values(np.array([[0.2, 0.5], [0.9, 0.5]])).tolist()
     assert held[0] == held[1] == pytest.approx(_theta_hand_loop(inp, {"1": 0.5, "2": 0.5}, reapply=False), rel=1e-12)
+
+
+def test_one_simulation_gives_both_the_value_and_its_terms_which_sum_to_env_X_on_gamma_and_theta(theta):
+    from stormbo.envs import Gamma
+    from stormbo.envs.objectives import Objective
+
+    with Gamma(max_workers=2) as gamma:
+        assert gamma.term_names == tuple(f"{kind} {b}" for i in range(1, 5)
+                                         for kind, b in (("FlowExceedance", f"O{i}"), ("Flooding", i),
+                                                         ("FinalDepth", i)))
+        cases = [(theta, np.array([[0.2, 0.9], [1.0, 1.0], [0.05, 0.0]])),
+                 (gamma, np.array([[0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0]]))]
+        for env, X in cases:
+            T = env.terms(X)
+            assert T.shape == (len(X), len(env.term_names)) == (len(X), len(env.objective.terms))
+            assert T.dtype == np.float64
+            Y = env(X).squeeze(-1).numpy()  # the oracle: the scalar path
+            assert [Objective.total(t) for t in T] == Y.tolist()  # left to right, exactly env(X)
+            np.testing.assert_allclose(T.sum(axis=1), Y, rtol=1e-12, atol=0.0)
+            assert (T >= 0).all() and (np.count_nonzero(T, axis=0) > 0).sum() >= 2  # more than one term at work
+            results = {}
+            values = env.values(X, result_callback=lambda i, r: results.update({i: r}))
+            assert sorted(results) == list(range(len(X)))  # one simulation per decision carries both
+            for i, r in results.items():
+                assert r.value == values[i] == Y[i] and np.array_equal(r.terms, T[i])
+        assert T[0, 2] > 0 and T[0, 0] == 0 and T[1, 0] > 0  # gamma closed leaves water in basin 1, open exceeds at O1

@@ -54,6 +54,8 @@ def test_shapes_bounds_and_objective_range(env, grid):
     closed = grid[0]
     assert np.all(closed > 2.0)  # a closed valve floods most of the inflow
     assert "uncertain-theta" in SCENARIOS and SCENARIOS["uncertain-theta"] is UncertainTheta
+    with pytest.raises(TypeError, match="depend on its storm"):
+        env.terms([[0.5]])  # the base network's terms would describe no storm of the ensemble
 
 
 def test_evaluate_storms_equals_each_storm_and_draws_are_seeded(env, grid):

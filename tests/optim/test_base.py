@@ -336,3 +336,61 @@ def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_l
     assert list(pd.read_csv(old / "evaluations.csv").columns)[-1] == "continuity_error"
     assert len(read_log(old / "evaluations.csv", 2)) == 3
     assert "continuity_error" not in RandomSearch(Branin(), budget=2, seed=0, progress=False).run().history
+
+
+def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resume(tmp_path):
+    from stormbo.envs.objectives import Objective as SumOfTerms
+
+    with Theta(max_workers=0) as theta:
+        opt = RandomSearch(theta, budget=3, seed=1, out=tmp_path / "run", progress=False)
+        result = opt.run()
+        ev = opt.last_evaluations
+        assert ev.term_names == theta.term_names and ev.terms.shape == (3, 3)
+        # the oracle: the scalar value of the same simulation (and the env's own terms of the decisions)
+        assert [SumOfTerms.total(t) for t in ev.terms] == result.history["y"].tolist()
+        assert np.array_equal(ev.terms, theta.terms(ev.X))
+        log = pd.read_csv(tmp_path / "run" / "evaluations.csv")
+        assert list(log.columns) == (["evaluation", "y", "seconds", "x_0", "x_1"]
+                                     + [f"term {n}" for n in theta.term_names] + ["continuity_error"])
+        log = log.sort_values("evaluation")  # written in completion order
+        assert np.array_equal(log[[f"term {n}" for n in theta.term_names]].to_numpy(), ev.terms)
+        longer = RandomSearch(theta, budget=4, seed=1, out=tmp_path / "run", resume=True, progress=False)
+        longer.run()
+        back = longer.last_evaluations
+        assert back.n_simulated == 1 and np.array_equal(back.terms[:3], ev.terms)  # from disk, bit for bit
+        assert np.array_equal(back.terms[3], theta.terms(back.X[3:])[0])
+        # a log written before the term columns: resumed with nan terms, the columns added
+        old = tmp_path / "old"
+        RandomSearch(theta, budget=2, seed=1, out=old, progress=False).run()
+        frame = pd.read_csv(old / "evaluations.csv")
+        frame.drop(columns=[f"term {n}" for n in theta.term_names]).to_csv(old / "evaluations.csv", index=False)
+        assert len(read_log(old / "evaluations.csv", 2)) == 2
+        resumed = RandomSearch(theta, budget=3, seed=1, out=old, resume=True, progress=False)
+        resumed.run()
+    terms = resumed.last_evaluations.terms
+    assert np.isnan(terms[:2]).all() and np.array_equal(terms[2], back.terms[2])
+    assert list(pd.read_csv(old / "evaluations.csv").columns) == list(log.columns)
+    assert resumed.last_evaluations.y.tolist() == back.y[:3].tolist()
+    with pytest.raises(ResumeError, match="columns"):  # another objective's terms are not read as these
+        read_log(old / "evaluations.csv", 2, term_names=("FlowExceedance 9",))
+
+
+def test_a_plain_objective_with_terms_has_them_recorded_and_one_without_has_none(branin):
+    class TwoTerms(Branin):
+        term_names = ("branin", "offset")
+
+        def terms(self, X):
+            X = torch.as_tensor(X)
+            return np.column_stack([Branin.__call__(self, X).squeeze(-1).numpy(), np.full(len(X), 2.0)])
+
+        def __call__(self, X):
+            return super().__call__(X) + 2.0
+
+    f = TwoTerms()
+    opt = RandomSearch(f, budget=4, seed=0, progress=False)
+    opt.run()
+    ev = opt.last_evaluations
+    assert ev.terms.shape == (4, 2) and np.allclose(ev.terms.sum(1), ev.y, rtol=1e-12) and (ev.terms[:, 1] == 2).all()
+    opt = RandomSearch(branin, budget=2, seed=0, progress=False)
+    opt.run()
+    assert opt.last_evaluations.term_names == () and opt.last_evaluations.terms.shape == (2, 0)

@@ -65,8 +65,32 @@ class Objective:
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         """The objective from the per-step series (``n_steps`` each); final readings
-        are the series' last values."""
-        return float(sum(t.value(series) for t in self.terms))
+        are the series' last values. The sum of :meth:`term_values` (:meth:`total`)."""
+        return self.total(self.term_values(series))
+
+    def term_values(self, series: Mapping[Reading, np.ndarray]) -> np.ndarray:
+        r"""Each term's value from the same series as :meth:`value`: an ``n_terms`` float64
+        array in the order of ``terms`` (named by :attr:`term_names`), whose
+        :meth:`total` is :meth:`value` exactly."""
+        return np.array([float(t.value(series)) for t in self.terms], dtype=np.float64)
+
+    @staticmethod
+    def total(term_values: np.ndarray) -> float:
+        """The objective from its ``n_terms`` term values: their sum, left to right."""
+        return float(sum(np.asarray(term_values, dtype=np.float64).tolist()))
+
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        r"""One short, unique name per term, in the order of ``terms``: the term's class and
+        the ids it reads, e.g. ``("FlowExceedance O1", "Flooding 1", "FinalDepth 1")``
+        (a repeated name gets `` #2``, `` #3``...)."""
+        names, seen = [], {}
+        for t in self.terms:
+            ids = [str(getattr(t, a)) for a in ("link", "node", "pollutant") if getattr(t, a, None) is not None]
+            name = " ".join([type(t).__name__, *ids])
+            seen[name] = seen.get(name, 0) + 1
+            names.append(name if seen[name] == 1 else f"{name} #{seen[name]}")
+        return tuple(names)
 
     def __repr__(self) -> str:
         return " + ".join(repr(t) for t in self.terms)

@@ -1,0 +1,163 @@
+r"""Grey-box (composite) BO: model each term of a known sum, acquire on the sum.
+
+An objective of stormbo is a sum of public terms (``Objective.terms``: per basin a flow
+exceedance, a flooding penalty, the water left at the end), each depending mostly on a few
+controls. Instead of one GP of the scalar performance, :func:`fit_terms` fits one GP per
+term, and :func:`composite_acquisition` maximizes the expected improvement of their known
+sum through an MC objective (Astudillo & Frazier 2019, "Bayesian optimization of composite
+functions"): posterior samples of the terms are taken back to their units, summed, and
+the improvement is measured on ``-Bilog(sum)``, the scalar that BoTorch maximizes.
+
+- Each term goes through ``Bilog`` (``sign(t) log(|t| + 1)``: the terms are >= 0 and span
+  orders of magnitude, 0 to ~1e9 on gamma), then ``Standardize``. A term constant over the
+  data (e.g. a basin that never flooded) is not modelled: its value enters the sum as a
+  constant. A term never negative in the data is held at >= 0 in the samples.
+- The GPs are a ``ModelListGP`` of BoTorch ``SingleTaskGP``s (one per term, independent),
+  with BoTorch's default dimension-scaled priors (Hvarfner et al. 2024), the same MAP fit as
+  ``HomoscedasticGP(priors="dim-scaled")``, BO's scalar default: RBF lengthscales
+  ``LogNormal(sqrt(2) + log(d) / 2, sqrt(3))``, noise ``LogNormal(-4, 1)``, ``Normalize``
+  inputs; each fitted by :func:`stormbo.models.utils.fit_mll_with_jitter` (L-BFGS-B),
+  seeded. (One batched multi-output ``SingleTaskGP`` fitted jointly took 2.4x as long on
+  gamma's 9 varying terms at n = 20, measured side by side: 98 joint L-BFGS-B steps.)
+- The acquisition is BoTorch's ``qLogExpectedImprovement`` (or ``qLogNoisyExpectedImprovement``)
+  with a ``GenericMCObjective`` and ``best_f = max(-Bilog(y))`` over the evaluations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from botorch.acquisition import AcquisitionFunction, qLogExpectedImprovement, qLogNoisyExpectedImprovement
+from botorch.acquisition.objective import GenericMCObjective
+from botorch.models import ModelListGP, SingleTaskGP
+from botorch.models.transforms.input import Normalize
+from botorch.models.transforms.outcome import Standardize
+from botorch.sampling import SobolQMCNormalSampler
+from botorch.utils.sampling import manual_seed
+from torch import Tensor
+
+from stormbo.models.utils import fit_mll_with_jitter
+
+__all__ = ["COMPOSITE_ACQUISITIONS", "TermModel", "bilog", "composite_acquisition", "fit_terms"]
+
+#: BO's acquisition names that the composite form takes (both analytic and batch EI become
+#: qLogEI of the sum; qlognei its noisy form).
+COMPOSITE_ACQUISITIONS = ("logei", "qlogei", "qlognei")
+
+
+def bilog(t: Tensor) -> Tensor:
+    """``sign(t) log(|t| + 1)`` (BoTorch's ``Bilog``), elementwise."""
+    return torch.sign(t) * torch.log1p(t.abs())
+
+
+def _unbilog(z: Tensor) -> Tensor:
+    """The inverse of :func:`bilog`: ``sign(z) (exp(|z|) - 1)``."""
+    return torch.sign(z) * torch.expm1(z.abs())
+
+
+@dataclass
+class TermModel:
+    r"""The fitted GPs of the varying terms and how they add up to the objective.
+
+    Attributes:
+        model: ``ModelListGP`` of ``m`` ``SingleTaskGP``s, one per modelled term, fitted to
+            ``Bilog(term)`` (its posterior is over ``... x q x m``); None when no term varies
+            over the data.
+        kept: ``m`` indices (into the ``n_terms`` columns) of the modelled terms.
+        nonnegative: ``m`` booleans: the term was never negative in the data (its samples
+            are held at >= 0).
+        constant: Sum of the terms left out (constant over the data).
+        jitter: The largest Cholesky jitter a fit needed (``None``: GPyTorch's default).
+    """
+
+    model: ModelListGP | None
+    kept: np.ndarray
+    nonnegative: Tensor
+    constant: float
+    jitter: float | None
+
+    def objective(self) -> GenericMCObjective:
+        r"""``samples (sample_shape x batch x q x m) -> -Bilog(sum of the terms in their units
+        + constant)`` (``sample_shape x batch x q``): higher is better."""
+        nonnegative, constant = self.nonnegative, self.constant
+
+        def negated_bilog_sum(samples: Tensor, X: Tensor | None = None) -> Tensor:
+            terms = _unbilog(samples)
+            terms = torch.where(nonnegative, terms.clamp_min(0.0), terms)
+            return -bilog(terms.sum(dim=-1) + constant)
+
+        return GenericMCObjective(negated_bilog_sum)
+
+
+def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> TermModel:
+    r"""One GP per term that varies over the data, fitted by MAP.
+
+    Args:
+        X: ``n x d`` evaluated decisions.
+        T: ``n x n_terms`` term values of each evaluation (finite).
+        bounds: ``2 x d`` bounds of the decisions (``Normalize``).
+        seed: Seed of torch's RNG during the fit (restored afterwards).
+
+    Returns:
+        The :class:`TermModel`.
+
+    Raises:
+        ValueError: ``T`` has NaN or infinite values (e.g. evaluations read back from a log
+            older than the term columns), or shapes that disagree.
+    """
+    X, T = np.asarray(X, dtype=np.float64), np.asarray(T, dtype=np.float64)
+    if T.ndim != 2 or len(T) != len(X) or T.shape[1] < 1:
+        raise ValueError(f"terms must be n x n_terms with n = {len(X)} rows, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        rows = sorted(set(np.nonzero(~np.isfinite(T))[0].tolist()))
+        raise ValueError(f"the terms of evaluations {[r + 1 for r in rows]} are unknown (NaN) or infinite: "
+                         "composite BO needs every evaluation's terms (a log written before the term columns?)")
+    varying = np.ptp(T, axis=0) > 0.0
+    kept = np.nonzero(varying)[0]
+    constant = float(T[0, ~varying].sum())
+    nonnegative = torch.as_tensor(T[:, kept].min(axis=0) >= 0.0)
+    if not len(kept):
+        return TermModel(None, kept, nonnegative, constant, None)
+    train_X = torch.as_tensor(X, dtype=torch.double)
+    train_Y = bilog(torch.as_tensor(T[:, kept], dtype=torch.double))
+    B = torch.as_tensor(bounds, dtype=torch.double)
+    models, jitters = [], []
+    with manual_seed(seed):
+        for k in range(len(kept)):
+            gp = SingleTaskGP(train_X, train_Y[:, k:k + 1], input_transform=Normalize(d=X.shape[1], bounds=B),
+                              outcome_transform=Standardize(m=1))
+            gp.bounds = B  # where fit_mll_with_jitter checks the fitted posterior
+            jitters.append(fit_mll_with_jitter(gp, f"composite SingleTaskGP of term {int(kept[k])}"))
+            models.append(gp)
+    model = ModelListGP(*models).eval()
+    jitter = max((j for j in jitters if j is not None), default=None)
+    return TermModel(model, kept, nonnegative, constant, jitter)
+
+
+def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndarray, mc_samples: int = 256,
+                          seed: int = 0) -> AcquisitionFunction:
+    r"""The acquisition of the known sum of the modelled terms.
+
+    Args:
+        terms: The fitted :class:`TermModel` (with a model).
+        name: ``"logei"`` / ``"qlogei"`` (``qLogExpectedImprovement``, ``best_f`` the best
+            ``-Bilog(y)`` evaluated) or ``"qlognei"`` (``qLogNoisyExpectedImprovement`` with
+            ``X`` as baseline).
+        X: ``n x d`` evaluated decisions.
+        y: ``n`` evaluated performances (lower is better; the sums of the terms).
+        mc_samples: Quasi-MC samples of the terms' joint posterior.
+        seed: Seed of the sampler.
+
+    Returns:
+        The acquisition function (higher is better).
+    """
+    if name not in COMPOSITE_ACQUISITIONS:
+        raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
+    sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
+    if name == "qlognei":
+        return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.as_tensor(X, dtype=torch.double),
+                                            sampler=sampler, objective=terms.objective(), prune_baseline=True)
+    best_f = (-bilog(torch.as_tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
+    return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective())

@@ -1,0 +1,85 @@
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from scipy.stats import spearmanr
+
+from stormbo.envs import Theta
+from stormbo.optim import BayesianOptimization
+from stormbo.optim.composite import bilog, composite_acquisition, fit_terms
+from tests.optim.conftest import Branin, same_history
+
+FAST = {"num_restarts": 2, "raw_samples": 32, "mc_samples": 64, "progress": False}
+
+
+class Parts(Branin):
+    """A known sum of three named terms (an x0 part, an x1 part with a penalty wall, the
+    offset 1); its minimum is 1 at (0.72, 0.41)."""
+
+    term_names = ("a", "b", "offset")
+
+    def terms(self, X):
+        X = np.asarray(X, dtype=np.float64)
+        a = 100.0 * (X[:, 0] - 0.72) ** 2
+        b = 1e3 * np.maximum(X[:, 1] - 0.6, 0.0) + 10.0 * (X[:, 1] - 0.41) ** 2
+        return np.column_stack([a, b, np.ones(len(X))])
+
+    def __call__(self, X):
+        self.calls += len(X)
+        return torch.as_tensor(self.terms(np.asarray(X)).sum(1)).unsqueeze(-1)
+
+
+def test_the_term_gps_reproduce_the_data_and_leave_constant_terms_out():
+    rng = np.random.default_rng(0)
+    X = rng.random((12, 2))
+    T = Parts().terms(X)
+    y = T.sum(1)
+    fitted = fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0)
+    assert fitted.kept.tolist() == [0, 1] and fitted.constant == 1.0  # the offset is constant: not modelled
+    assert len(fitted.model.models) == 2
+    with torch.no_grad():  # the sum of the posterior means at the data: back to each evaluation's value
+        mean = fitted.model.posterior(torch.as_tensor(X)).mean.unsqueeze(0)
+        value = fitted.objective()(mean).squeeze(0)
+    np.testing.assert_allclose(value.numpy(), -bilog(torch.as_tensor(y)).numpy(), atol=0.15)  # within ~15%
+    assert spearmanr(value.numpy(), -y).statistic > 0.95
+    acq = composite_acquisition(fitted, "logei", X, y, mc_samples=64, seed=0)
+    assert float(acq.best_f) == -np.log1p(y.min())
+    with pytest.raises(ValueError, match="unknown"):
+        T[3, 1] = np.nan
+        fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0)
+
+
+def test_composite_bo_is_seeded_and_finds_the_known_sums_minimum():
+    a = BayesianOptimization(Parts(), budget=10, seed=3, composite=True, **FAST).run()
+    b = BayesianOptimization(Parts(), budget=10, seed=3, composite=True, **FAST).run()
+    assert same_history(a.history, b.history)
+    sobol = BayesianOptimization(Parts(), budget=10, seed=3, **FAST).initial_design()
+    assert np.array_equal(a.history[["x_0", "x_1"]].to_numpy()[:5], sobol)  # the same design as BO's
+    assert a.history["y"][:5].min() > 2.0 and a.best_y < 1.1  # the minimum is 1.0
+
+
+def test_composite_bo_on_theta_resumes_bit_for_bit(tmp_path):
+    with Theta(max_workers=0) as theta:
+        full = BayesianOptimization(theta, budget=8, seed=1, composite=True, out=tmp_path / "full", **FAST).run()
+        cut = tmp_path / "cut"
+        shutil.copytree(tmp_path / "full", cut)
+        (cut / "result.json").unlink()
+        lines = (cut / "evaluations.csv").read_text().splitlines(keepends=True)
+        (cut / "evaluations.csv").write_text("".join(lines[:7]) + lines[7][:9])  # 6 kept, a line cut by a kill
+        bo = BayesianOptimization(theta, budget=8, seed=1, composite=True, out=cut, resume=True, **FAST)
+        resumed = bo.run()
+    assert bo.last_evaluations.n_simulated == 2
+    assert same_history(resumed.history, full.history)
+    assert full.info["iterations"] == 3
+
+
+def test_composite_is_part_of_the_run_and_refused_without_terms(branin, tmp_path):
+    with pytest.raises(ValueError, match="has none"):
+        BayesianOptimization(branin, budget=6, composite=True)
+    with pytest.raises(ValueError, match="acquisitions"):
+        BayesianOptimization(Parts(), budget=6, composite=True, acquisition="ts")
+    with pytest.raises(ValueError, match="model='gp'"):
+        BayesianOptimization(Parts(), budget=6, composite=True, model="mlhgp")
+    assert BayesianOptimization(Parts(), budget=6, composite=True).config()["composite"] is True
+    assert "composite" not in BayesianOptimization(Parts(), budget=6).config()  # old runs' run.json still match
