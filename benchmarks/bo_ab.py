@@ -141,7 +141,9 @@ SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (l
 SYNTHETIC_TERMS = {"basins6": (basins_terms, tuple(f"basin {i + 1}" for i in range(6)) + ("offset",))}
 
 #: problem -> budget.
-PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30}
+PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30,
+            "epsilon": 30}  # epsilon (d = 11, ~7 s a simulation) only when named: --problems epsilon
+DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
 
 
 def make_problem(name: str) -> Any:
@@ -312,7 +314,7 @@ def _seeds(text: str) -> list[int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", default="base,map,power,centre-open")
-    parser.add_argument("--problems", default=",".join(PROBLEMS))
+    parser.add_argument("--problems", default=",".join(DEFAULT_SUITE))
     parser.add_argument("--seeds", default="0-9")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default="results/ab")
