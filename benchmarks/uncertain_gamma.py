@@ -178,7 +178,7 @@ def figure(path: Path = ROOT / "docs" / "img" / "uncertain_gamma_storms.png") ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from stormbo.envs.storms import design_storm_draws
+    from stormbo.envs.hyetographs import design_storm_draws
     from stormbo.envs.uncertain_gamma import (GAMMA_DEPTH_CV, GAMMA_DEPTH_IN, GAMMA_DURATION_EXPONENT,
                                               GAMMA_DURATION_RANGE, GAMMA_MAX_GRADIENT, gamma_storms)
 

@@ -20,7 +20,8 @@ from typing import Any
 from stormbo.envs.ensemble import StormEnsembleEnv
 from stormbo.envs.gamma import Gamma
 from stormbo.envs.simulation import resolve_inp
-from stormbo.envs.storms import StormEnsemble, gage_coordinates, gages_in_use, scs_hyetograph
+from stormbo.envs.hyetographs import scs_hyetograph
+from stormbo.envs.storms import StormEnsemble, gage_coordinates, gages_in_use
 
 __all__ = ["UncertainGamma", "gamma_storms", "nominal_storm", "GAMMA_DEPTH_IN", "GAMMA_DEPTH_CV",
            "GAMMA_DURATION_RANGE", "GAMMA_DURATION_EXPONENT", "GAMMA_MAX_GRADIENT"]
@@ -46,7 +47,7 @@ def gamma_storms(n_storms: int = 20, seed: int = 0) -> StormEnsemble:
     r"""The default ensemble of :class:`UncertainGamma`: ``n_storms`` perturbed versions of the
     design storm (:meth:`StormEnsemble.perturbed_design`, 5-min steps, in/h, 12 h long).
 
-    Each storm draws (one ``default_rng(seed)``, :func:`~stormbo.envs.storms.design_storm_draws`):
+    Each storm draws (one ``default_rng(seed)``, :func:`~stormbo.envs.hyetographs.design_storm_draws`):
 
     - the 6-h depth, lognormal with mean 3.75 in (gamma's own storm) and CV 0.25
       (:data:`GAMMA_DEPTH_CV`);
@@ -54,7 +55,7 @@ def gamma_storms(n_storms: int = 20, seed: int = 0) -> StormEnsemble:
       ``(duration / 6 h) ** 0.25`` (:data:`GAMMA_DURATION_EXPONENT`: the same frequency's
       depth grows with duration, as the nested Type II curve's does);
     - the SCS type, I, IA, II or III with equal chances: the hours of its 24-h curve around
-      its peak (nested, :func:`~stormbo.envs.storms.scs_hyetograph`), so the peak falls at
+      its peak (nested, :func:`~stormbo.envs.hyetographs.scs_hyetograph`), so the peak falls at
       31% (IA), 41% (I) or 49% (II, III) of the storm, sharp (II) or broad (IA) (TR-55's
       four temporal patterns, Chow, Maidment & Mays 1988, Table 14.4.1);
     - a linear gradient of depth across the three gages gamma's subcatchments read (R9163,
@@ -76,7 +77,7 @@ def gamma_storms(n_storms: int = 20, seed: int = 0) -> StormEnsemble:
 
 def nominal_storm() -> StormEnsemble:
     r"""The design storm of the ensemble: the 6 h around the peak of the SCS Type II curve
-    (:func:`~stormbo.envs.storms.scs_hyetograph`, nested), 3.75 in on every gage, at 5-min
+    (:func:`~stormbo.envs.hyetographs.scs_hyetograph`, nested), 3.75 in on every gage, at 5-min
     steps: the generator's central member (mean depth, design duration, type II, no gradient).
     ``UncertainGamma(storms=nominal_storm())`` is gamma under it (a deterministic env)."""
     return StormEnsemble(scs_hyetograph(GAMMA_DEPTH_IN, "II", 6.0, 5)[None, :], 5, ("nominal",))
