@@ -5,13 +5,15 @@
 At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 ``BayesianOptimization.propose`` (model fit, then ``optimize_acqf`` of LogEI with its default
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
-with one gamma simulation (``stormbo.envs.simulation.run``, in this process). Target: at
+with one gamma simulation (``stormbo.envs.simulation.run``, in this process), and grey-box
+(``composite=True``) BO against the scalar GP on the logs of ``results/ab``. Target: at
 most 1.5 s per iteration at d = 11. Data: uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
 """
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -19,6 +21,8 @@ from outcome_transform import samples  # benchmarks/ is on sys.path when run as 
 from stormbo.envs import Epsilon, Gamma
 from stormbo.envs.simulation import run
 from stormbo.optim.bo import BayesianOptimization
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main():
@@ -49,6 +53,36 @@ def main():
                 times.append(time.perf_counter() - t0)
             t = float(np.median(times))
             print(f"{d:>3} {model:<7}{t:>12.3f}{t / sim:>13.2f}")
+    composite_cost(args.repeats, sim)
+
+
+def composite_cost(repeats: int, sim: float) -> None:
+    """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
+    at n = 30 on the evaluations (with their terms) of a composite A/B run of results/ab."""
+    import pandas as pd
+
+    from stormbo.envs import make_env
+
+    for name in ("gamma", "epsilon"):
+        log = ROOT / "results" / "ab" / name / "composite" / "seed-0" / "evaluations.csv"
+        if not (log.parent / "result.json").exists():
+            print(f"{name}: no finished composite run at {log.parent} (benchmarks/bo_ab.py makes it)")
+            continue
+        frame = pd.read_csv(log).sort_values("evaluation").head(30)
+        X, y = frame.filter(regex=r"^x_\d+$").to_numpy(dtype=float), frame["y"].to_numpy()
+        terms = frame.filter(regex="^term ").to_numpy(dtype=float)
+        with make_env(name, max_workers=0) as env:
+            variants = {"gp": BayesianOptimization(env, budget=31, seed=0),
+                        "composite": BayesianOptimization(env, budget=31, seed=0, composite=True)}
+            times = {k: [] for k in variants}
+            for k in range(repeats):
+                for label, bo in variants.items():
+                    t0 = time.perf_counter()
+                    bo.propose(X, y, q=1, iteration=k, terms=terms if label == "composite" else None)
+                    times[label].append(time.perf_counter() - t0)
+        t = {k: float(np.median(v)) for k, v in times.items()}
+        print(f"{env.dim:>3} {'composite':<10}{t['composite']:>9.3f}{t['composite'] / sim:>13.2f}   "
+              f"({terms.shape[1]} terms; {t['composite'] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s, {name})")
 
 
 if __name__ == "__main__":

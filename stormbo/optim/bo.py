@@ -254,6 +254,8 @@ class BayesianOptimization(Optimizer):
                 terms: np.ndarray | None = None) -> np.ndarray:
         r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``; for
         ``composite``, ``terms``: their ``n x n_terms`` term values)."""
+        X, y = np.array(X, dtype=np.float64), np.array(y, dtype=np.float64)  # copies: pandas' may be read-only
+        terms = None if terms is None else np.array(terms, dtype=np.float64)
         seed = self._seed(iteration)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
         if self.composite:
