@@ -193,6 +193,9 @@ class RiskAwareBO(Optimizer):
         storm_rule: One of :data:`STORM_RULES` (default ``"tail-variance"``).
         transform: ``"log"`` (Bilog, default; the risk is computed after mapping back) or ``"none"``.
         features: Storm features (see :func:`storm_features`; default: chosen automatically).
+        q: Decisions proposed (jointly, by qLogEI of the risk) and simulated in parallel per
+            iteration, each under its own storm (by ``storm_rule``, from the model at that
+            decision): fewer, larger iterations for large budgets.
         num_restarts, raw_samples: Of the acquisition's optimization.
         mc_samples: Quasi-MC samples of the acquisition and of the predicted risk.
         model_options: Options of :class:`~stormbo.models.HomoscedasticGP` (default
@@ -217,6 +220,7 @@ class RiskAwareBO(Optimizer):
         storm_rule: str = "tail-variance",
         transform: str = "log",
         features: Sequence[str] | np.ndarray | None = None,
+        q: int = 1,
         num_restarts: int = 5,
         raw_samples: int = 128,
         mc_samples: int = 64,
@@ -238,7 +242,8 @@ class RiskAwareBO(Optimizer):
             raise ValueError(f"storm_rule must be one of {', '.join(STORM_RULES)}, got {storm_rule!r}")
         if transform not in _TRANSFORMS:
             raise ValueError(f"transform must be one of {', '.join(_TRANSFORMS)}, got {transform!r}")
-        for key, value in (("num_restarts", num_restarts), ("raw_samples", raw_samples), ("mc_samples", mc_samples)):
+        for key, value in (("q", q), ("num_restarts", num_restarts), ("raw_samples", raw_samples),
+                           ("mc_samples", mc_samples)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{key} must be a positive integer, got {value!r}")
         super().__init__(_StormPairs(env), budget, seed, **kwargs)
@@ -254,6 +259,7 @@ class RiskAwareBO(Optimizer):
             raise ValueError(f"n_init must be an integer in [2, budget={self.budget}], got {n_init!r}")
         self.n_init = int(n_init)
         self.num_restarts, self.raw_samples, self.mc_samples = int(num_restarts), int(raw_samples), int(mc_samples)
+        self.q = int(q)
         self.model_options = {"input_warping": True, **(model_options or {})}
 
     @property
@@ -265,7 +271,8 @@ class RiskAwareBO(Optimizer):
         return {**super().config(), "risk": self.risk, "alpha": self.alpha, "n_init": self.n_init,
                 "storm_rule": self.storm_rule, "transform": self.transform, "features": features,
                 "storms": list(self.env.storms.names), "num_restarts": self.num_restarts,
-                "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options}
+                "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
+                **({"q": self.q} if self.q > 1 else {})}
 
     def _adopt(self, saved: dict) -> None:
         n_init = saved.get("n_init")
@@ -301,22 +308,30 @@ class RiskAwareBO(Optimizer):
             values = objective(sampler(posterior))  # mc x n x 1
         return (-values.mean(dim=0)).reshape(-1).numpy()
 
-    def choose_storm(self, model: OverStorms, x: np.ndarray, seed: int, iteration: int) -> int:
-        r"""The storm to simulate decision ``x`` (``d``) under, by ``storm_rule``."""
+    def choose_storm(self, model: OverStorms, x: np.ndarray, seed: int, iteration: int, k: int = 0,
+                     taken: Sequence[int] = ()) -> int:
+        r"""The storm to simulate decision ``x`` (``d``) under, by ``storm_rule``: ``k`` is its
+        place in the iteration's batch, ``taken`` the storms the batch already simulates ``x``
+        under (a deterministic simulator: the same pair twice would teach nothing)."""
+        free = np.setdiff1d(np.arange(self.n_storms), np.asarray(taken, dtype=np.int64))
+        if free.size == 0:
+            free = np.arange(self.n_storms)
         if self.storm_rule == "random":
-            return int(np.random.default_rng(np.random.SeedSequence([self.seed, iteration, 1])).integers(self.n_storms))
+            entropy = [self.seed, iteration, 1] + ([k] if k else [])  # k = 0: the stream of q = 1
+            rng = np.random.default_rng(np.random.SeedSequence(entropy))
+            return int(rng.integers(self.n_storms)) if free.size == self.n_storms else int(rng.choice(free))
         with torch.no_grad(), quiet_jitter():
             posterior = model.posterior(torch.as_tensor(x, dtype=torch.double).reshape(1, 1, -1))
-            sd = posterior.variance.reshape(-1).clamp_min(0.0).sqrt()
-            if self.storm_rule == "variance":
-                return int(torch.argmax(sd))
-            samples = SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=seed)(posterior)
-            losses = self.objective_function().losses(samples).reshape(self.mc_samples, self.n_storms)
-            weight = risk_weights(losses, self.risk, self.alpha).mean(dim=0)
-        return int(torch.argmax(weight * sd))
+            score = posterior.variance.reshape(-1).clamp_min(0.0).sqrt()
+            if self.storm_rule != "variance":
+                samples = SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=seed)(posterior)
+                losses = self.objective_function().losses(samples).reshape(self.mc_samples, self.n_storms)
+                score = risk_weights(losses, self.risk, self.alpha).mean(dim=0) * score
+        return int(free[int(torch.argmax(score[torch.as_tensor(free)]))])
 
-    def propose(self, X: np.ndarray, y: np.ndarray, iteration: int) -> tuple[np.ndarray, int]:
-        r"""The next (decision, storm) given the simulations so far (``n x (d + 1)``, ``n``)."""
+    def propose(self, X: np.ndarray, y: np.ndarray, iteration: int, q: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        r"""The next ``q`` (decision, storm) pairs given the simulations so far (``n x (d + 1)``,
+        ``n``): ``q x d`` decisions and ``q`` storms."""
         seed = self._seed(iteration)
         model = self.fit(X, y, seed)
         evaluated = np.unique(X[:, :self.d], axis=0)
@@ -325,10 +340,14 @@ class RiskAwareBO(Optimizer):
                                       sampler=SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=seed))
         bounds = torch.as_tensor(self.decision_bounds, dtype=torch.double)
         with quiet_jitter():
-            candidate, _ = optimize_acquisition(acq, bounds, q=1, num_restarts=self.num_restarts,
-                                                raw_samples=self.raw_samples, seed=seed)
-        x = candidate.numpy().reshape(-1)
-        return x, self.choose_storm(model, x, seed, iteration)
+            candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
+                                                 raw_samples=self.raw_samples, seed=seed)
+        X_next = candidates.numpy().reshape(q, self.d)
+        storms: list[int] = []
+        for k, x in enumerate(X_next):
+            taken = [storms[j] for j in range(k) if np.array_equal(X_next[j], x)]
+            storms.append(self.choose_storm(model, x, seed, iteration, k, taken))
+        return X_next, np.array(storms, dtype=np.int64)
 
     def recommend(self, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, dict]:
         r"""The evaluated decision of lowest predicted risk, its predicted risk and plain data."""
@@ -356,9 +375,9 @@ class RiskAwareBO(Optimizer):
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            x, storm = self.propose(evaluations.X, evaluations.y, iteration)
+            X_next, storms = self.propose(evaluations.X, evaluations.y, iteration, q=evaluations.batch(self.q))
             seconds.append(time.perf_counter() - t0)
-            evaluations.evaluate(np.append(x, float(storm))[None, :])
+            evaluations.evaluate(np.column_stack([X_next, storms.astype(np.float64)]))
             iteration += 1
         x, risk, rule = self.recommend(evaluations.X, evaluations.y)
         return {"recommended_x": x, "risk": risk, "iterations": iteration, "features": self.feature_names,

@@ -76,6 +76,26 @@ def test_resume_replays_every_decision_and_storm_bit_for_bit(env, run, tmp_path)
     assert saved["risk"] == result.risk and saved["optimizer"] == "risk-bo"
 
 
+def test_q_decisions_an_iteration_each_under_its_storm(env, tmp_path):
+    options = dict(risk="cvar", alpha=0.8, n_init=5, raw_samples=64, num_restarts=2, mc_samples=64, progress=False)
+    optimizer = RiskAwareBO(env, 11, 0, q=3, out=tmp_path / "q3", **options)
+    result = optimizer.run()
+    history = result.history
+    assert len(history) == 11 and result.info["iterations"] == 2  # the 5-point design, then 3 + 3
+    design = RiskAwareBO(env, 5, 0, **options).run().history  # the design does not depend on q
+    assert np.array_equal(history[["x_0", "storm"]].to_numpy()[:5], design[["x_0", "storm"]].to_numpy())
+    for batch in (history.iloc[5:8], history.iloc[8:11]):
+        assert not batch.duplicated(["x_0", "storm"]).any()  # a pair twice in a batch would teach nothing
+        assert batch["storm"].between(0, 4).all()
+    again = env.storm_values(history[["x_0"]].to_numpy(), history["storm"].to_numpy())
+    assert np.array_equal(again, history["y"].to_numpy())
+    assert json.loads((tmp_path / "q3" / "run.json").read_text())["q"] == 3
+    resumed = RiskAwareBO(env, 11, 0, q=3, out=tmp_path / "q3", resume=True, **options)
+    assert same_history(resumed.run().history, history) and resumed.last_evaluations.n_simulated == 0
+    with pytest.raises(ValueError, match="q must be a positive integer"):
+        RiskAwareBO(env, 11, 0, q=0)
+
+
 def test_registry_and_clear_errors_before_any_simulation(env):
     assert type(make_optimizer("risk-bo", env, 10, 0, risk="var", alpha=0.7)) is RiskAwareBO
     with Theta(max_workers=0) as theta:
