@@ -322,6 +322,9 @@ def risk_section(root: Path) -> str:
     for summary in sorted(root.glob("*/summary.md")):
         text = summary.read_text().strip().splitlines()
         lines += ["### " + text[0].lstrip("# ")] + text[1:] + [""]
+        figure = DOCS / "results" / f"risk_{summary.parent.name}.png"
+        if figure.exists():
+            lines += [f"![the risk over the decisions, {summary.parent.name}](results/{figure.name})", ""]
     return "\n".join(lines)
 
 

@@ -163,6 +163,34 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
     return table
 
 
+def figure_theta(base: Path, path: Path, runs: int = 3) -> Path:
+    """The risk measure over the openings: the grid's empirical CVaR_0.9 against what the GP of
+    each of the first ``runs`` risk-bo runs predicts from its own simulations."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grid, outcomes = read_theta_grid()
+    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    ax.plot(grid, empirical_risk(outcomes), color="0.25", lw=3.5, alpha=0.5, label="empirical CVaR$_{0.9}$ (the 101 x 20 grid)")
+    with UncertainTheta(max_workers=0) as env:
+        for k, history in enumerate(sorted(base.glob("risk-bo-[0-9]*/history.csv"))[:runs]):
+            h = pd.read_csv(history)
+            optimizer = RiskAwareBO(env, budget=len(h), seed=0)
+            model = optimizer.fit(h[["x_0", "storm"]].to_numpy(dtype=float), h["y"].to_numpy(), seed=0)
+            ax.plot(grid, optimizer.predicted_risk(model, grid[:, None], seed=0), color=f"C{k}", lw=0.9,
+                    label=f"predicted by {history.parent.name}'s GP ({len(h)} simulations)")
+    ax.set(xlabel="valve opening of P1", ylabel="CVaR$_{0.9}$ over the storms", yscale="log",
+           title="UncertainTheta: the risk over the decisions, empirical and predicted")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def markdown(table: pd.DataFrame) -> str:
     """A DataFrame as a Markdown table (no tabulate needed)."""
     cols = [table.index.name or ""] + [str(c) for c in table.columns]
@@ -203,6 +231,8 @@ def main() -> None:
                   f"({info['seconds']:.0f} s)", flush=True)
             summarize(args.scenario, base)
     print(summarize(args.scenario, base).to_string())
+    if args.scenario == "theta" and any(base.glob("risk-bo-[0-9]*/history.csv")):
+        print("figure:", figure_theta(base, ROOT / "docs" / "results" / "risk_theta.png"))
 
 
 if __name__ == "__main__":

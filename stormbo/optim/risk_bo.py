@@ -304,7 +304,7 @@ class RiskAwareBO(Optimizer):
         sampler = SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=seed)
         objective = self.objective_function()
         with torch.no_grad(), quiet_jitter():
-            posterior = model.posterior(torch.as_tensor(X, dtype=torch.double).unsqueeze(-2))
+            posterior = model.posterior(torch.tensor(np.asarray(X, dtype=np.float64)).unsqueeze(-2))  # a copy: X may be read-only
             values = objective(sampler(posterior))  # mc x n x 1
         return (-values.mean(dim=0)).reshape(-1).numpy()
 
