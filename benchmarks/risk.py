@@ -12,7 +12,8 @@ runs exist.
 
 Approaches (``--budget`` simulations each unless said):
 
-- ``risk-bo``: :class:`~stormbo.optim.risk_bo.RiskAwareBO`, CVaR_0.9, storm by ``tail-variance``;
+- ``risk-bo``: :class:`~stormbo.optim.risk_bo.RiskAwareBO`, CVaR_0.9, storm by ``tail-variance``,
+  ``--q`` pairs an iteration (theta 1, gamma 5);
 - ``risk-bo-random`` / ``risk-bo-variance``: the same with the storm drawn uniformly / of
   largest posterior sd (what the storm rule is measured against);
 - ``mean-bo``: BO (GP, no transform) on the ensemble mean, 20 simulations per decision,
@@ -49,6 +50,7 @@ from stormbo.optim.risk_bo import RiskAwareBO, risk_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BUDGET = {"theta": 100, "gamma": 300}
+DEFAULT_Q = {"theta": 1, "gamma": 5}  # gamma's 300 simulations: 5 (decision, storm) pairs an iteration
 DEFAULT_APPROACHES = {"theta": "risk-bo,risk-bo-random,mean-bo,mlhgp-bo",
                       "gamma": "risk-bo,risk-bo-random,mean-bo,nominal-bo"}
 
@@ -70,7 +72,7 @@ class EnsembleMean:
         return torch.as_tensor(self.env.evaluate_storms(np.asarray(X)).mean(axis=1, keepdims=True))
 
 
-def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, workers: int) -> dict:
+def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, workers: int, q: int = 1) -> dict:
     env = UncertainTheta(max_workers=workers) if scenario == "theta" else UncertainGamma(max_workers=workers)
     t0 = time.perf_counter()
     info: dict = {"approach": approach, "seed": seed}
@@ -78,7 +80,7 @@ def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, wor
         if approach.startswith("risk-bo"):
             rule = {"risk-bo": "tail-variance", "risk-bo-random": "random", "risk-bo-variance": "variance"}[approach]
             result = RiskAwareBO(env, risk="cvar", alpha=0.9, budget=budget, seed=seed, storm_rule=rule,
-                                 out=out, resume=True, progress=False).run()
+                                 q=q, out=out, resume=True, progress=False).run()
             x, sims = result.recommended_x, budget
             info["predicted_cvar"] = result.risk
         elif approach == "mean-bo":
@@ -214,6 +216,7 @@ def main() -> None:
     parser.add_argument("--approaches", default=None)
     parser.add_argument("--budget", type=int, default=None)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--q", type=int, default=None, help="risk-bo's pairs an iteration (default: theta 1, gamma 5)")
     parser.add_argument("--out", default=str(ROOT / "results" / "risk"))
     args = parser.parse_args()
     budget = args.budget or DEFAULT_BUDGET[args.scenario]
@@ -223,7 +226,7 @@ def main() -> None:
             run = base / f"{approach}-{seed}"
             if (run / "truth.json").exists():
                 continue
-            info = run_one(args.scenario, approach, seed, budget, run, args.workers)
+            info = run_one(args.scenario, approach, seed, budget, run, args.workers, args.q or DEFAULT_Q[args.scenario])
             run.mkdir(parents=True, exist_ok=True)
             (run / "truth.json").write_text(json.dumps(info, indent=2))
             print(f"{args.scenario} {approach} seed {seed}: x={np.round(info['x'], 4).tolist()} "
