@@ -46,19 +46,14 @@ import torch
 from stormbo.envs import UncertainTheta
 from stormbo.envs.uncertain_gamma import UncertainGamma, nominal_storm
 from stormbo.optim import BayesianOptimization
-from stormbo.optim.risk_bo import RiskAwareBO, risk_weights
+from stormbo.acquisition.risk import empirical_risk
+from stormbo.optim.risk_bo import RiskAwareBO
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BUDGET = {"theta": 100, "gamma": 300}
 DEFAULT_Q = {"theta": 1, "gamma": 5}  # gamma's 300 simulations: 5 (decision, storm) pairs an iteration
 DEFAULT_APPROACHES = {"theta": "risk-bo,risk-bo-random,mean-bo,mlhgp-bo",
                       "gamma": "risk-bo,risk-bo-random,mean-bo,nominal-bo"}
-
-
-def empirical_risk(outcomes: np.ndarray, risk: str = "cvar", alpha: float = 0.9) -> np.ndarray:
-    """Risk of each row of ``outcomes`` (``n x n_storms``) over its storms."""
-    L = torch.as_tensor(np.atleast_2d(outcomes), dtype=torch.double)
-    return (risk_weights(L, risk, alpha) * L).sum(-1).numpy()
 
 
 class EnsembleMean:
@@ -107,7 +102,8 @@ def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, wor
             raise ValueError(f"unknown approach {approach!r}")
         truth = env.evaluate_storms(np.asarray(x, dtype=np.float64)[None, :])[0]
     info.update({"x": [float(v) for v in x], "simulations": sims, "outcomes": truth.tolist(),
-                 "cvar": float(empirical_risk(truth)[0]), "storms_met": int((truth <= 1.0 + 1e-12).sum()),
+                 "cvar": float(empirical_risk(truth)[0]),
+                 **({"storms_met": int((truth <= 1.0 + 1e-12).sum())} if scenario == "theta" else {}),
                  "n_storms": len(truth), "seconds": time.perf_counter() - t0})
     return info
 
@@ -139,6 +135,8 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
     if not rows:
         return pd.DataFrame()
     frame = pd.DataFrame(rows)
+    if scenario != "theta":  # early gamma runs recorded theta's mark, which gamma's objective does not have
+        frame = frame.drop(columns=["storms_met"], errors="ignore")
     lines = [f"# {scenario}: empirical CVaR_0.9 of the recommended decision over every storm", ""]
     if scenario == "theta":
         grid, outcomes = read_theta_grid()
@@ -152,9 +150,11 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
         lines.append(f"Grid (results/uq, 101 openings): best CVaR_0.9 {best:.6f} at "
                      f"{', '.join(f'{v:.2f}' for v in grid[cvar <= best + 1e-12])}.")
         lines.append("")
-    table = frame.groupby("approach").agg(seeds=("seed", "count"), simulations=("simulations", "median"),
-                                          cvar_median=("cvar", "median"), cvar_max=("cvar", "max"),
-                                          storms_met_median=("storms_met", "median"))
+    columns = dict(seeds=("seed", "count"), simulations=("simulations", "median"), cvar_median=("cvar", "median"),
+                   cvar_max=("cvar", "max"))
+    if scenario == "theta":  # theta's objective is met at a performance of 1 (gamma's has no such mark)
+        columns["storms_met_median"] = ("storms_met", "median")
+    table = frame.groupby("approach").agg(**columns)
     if scenario == "theta":
         table["sims_to_reach_median"] = frame.groupby("approach")["sims_to_reach"].median()
         table["within_1pct_and_meets_95pct"] = frame.assign(ok=frame.within_1pct & frame.meets_95pct) \

@@ -9,6 +9,7 @@ the work is the library's.
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
         [--workers K | --scheduler ADDR] --out DIR
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
+               [--risk-budget 100] [--alpha 0.9]
 """
 
 from __future__ import annotations
@@ -108,6 +109,9 @@ def parser() -> argparse.ArgumentParser:
     uq.add_argument("--uniform", type=int, default=200, help="uniform samples (default 200)")
     uq.add_argument("--seed", type=int, default=0)
     uq.add_argument("--q", type=int, default=1, help="BO batch size (default 1)")
+    uq.add_argument("--risk-budget", type=int, default=100,
+                    help="simulations of risk-aware BO (CVaR), reported beside the grid (default 100; 0: skip)")
+    uq.add_argument("--alpha", type=float, default=0.9, help="its risk level (default 0.9)")
     uq.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
     return parser
 
@@ -305,7 +309,8 @@ def uq_command(args: argparse.Namespace) -> int:
 
     one_torch_thread()
 
-    config = UQConfig(n_valves=args.valves, budget=args.budget, n_uniform=args.uniform, seed=args.seed, q=args.q)
+    config = UQConfig(n_valves=args.valves, budget=args.budget, n_uniform=args.uniform, seed=args.seed, q=args.q,
+                      risk_budget=args.risk_budget, risk_alpha=args.alpha)
     config.check()
     t0 = time.perf_counter()
     with UncertainTheta(storms=args.storms_csv, n_storms=args.storms, seed=args.seed,

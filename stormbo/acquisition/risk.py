@@ -30,7 +30,8 @@ from botorch.posteriors import Posterior
 from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 
-__all__ = ["RISKS", "OverStorms", "RiskMeasure", "quiet_jitter", "risk_weights", "transform", "untransform"]
+__all__ = ["RISKS", "OverStorms", "RiskMeasure", "empirical_risk", "quiet_jitter", "risk_weights", "transform",
+           "untransform"]
 
 #: The risk measures by name (lower is better: they read the upper tail of the performance).
 RISKS = ("cvar", "var", "mean", "worst")
@@ -72,6 +73,21 @@ def risk_weights(losses: Tensor, risk: str, alpha: float) -> Tensor:
         raise ValueError(f"risk must be one of {', '.join(RISKS)}, got {risk!r}")
     order = torch.argsort(losses.detach(), dim=-1, descending=True, stable=True)
     return torch.zeros_like(losses).scatter(-1, order, by_rank.expand_as(losses).clone())
+
+
+def empirical_risk(outcomes: Any, risk: str = "cvar", alpha: float = 0.9) -> np.ndarray:
+    r"""The risk measure of each decision over its simulated storms (equiprobable).
+
+    Args:
+        outcomes: ``n x n_w`` performances (one row per decision; a ``n_w`` vector is one row).
+        risk: One of :data:`RISKS`.
+        alpha: Risk level in (0, 1).
+
+    Returns:
+        ``n`` array: ``sum_k w_k outcomes_k`` with the weights of :func:`risk_weights`.
+    """
+    L = torch.as_tensor(np.atleast_2d(np.asarray(outcomes, dtype=np.float64)))
+    return (risk_weights(L, risk, alpha) * L).sum(-1).numpy()
 
 
 class RiskMeasure(RiskMeasureMCObjective):

@@ -33,6 +33,7 @@ from stormbo.uq.sampling import bo_samples, samples_frame, uniform_samples
 
 __all__ = [
     "RiskAwareRecommendation", "UQConfig", "UQResult", "bo_samples", "describe_model", "describe_risk",
+    "describe_risk_bo", "risk_bo_decision",
     "empirical_outcomes", "empirical_summary", "fit_model", "model_recommendation", "noise_dependence", "plot_uq",
     "predict", "read_table", "read_uq", "risk_aware", "run_uq", "sampled_valves", "samples_frame",
     "uniform_samples", "uq_metrics", "valve_grid", "write_table", "write_uq",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -140,6 +141,40 @@ def model_recommendation(prediction: pd.DataFrame, valves: np.ndarray, outcomes:
             "storms_met": int((outcomes[best] <= math.exp(tolerance)).sum()), "n_storms": int(outcomes.shape[1])}
 
 
+def risk_bo_decision(optimizer: Any, valves: np.ndarray, outcomes: np.ndarray, tolerance: float = 0.0) -> dict:
+    r"""Run a :class:`~stormbo.optim.RiskAwareBO` and check its decision against the grid.
+
+    The recommended opening is simulated under every storm (``evaluate_storms``, ``n_w``
+    simulations beyond the optimizer's budget), its empirical risk set beside the grid's best.
+
+    Args:
+        optimizer: A ``RiskAwareBO`` on the experiment's env (not yet run).
+        valves: ``n_valves`` openings of the grid.
+        outcomes: ``n_valves x n_storms`` empirical performances of the grid.
+        tolerance: As for :func:`risk_aware` (a storm is met when its outcome is at most
+            ``exp(tolerance)``).
+
+    Returns:
+        Plain data: ``valve``, ``simulations`` (the budget), ``risk``, ``alpha``,
+        ``predicted`` (the optimizer's predicted risk), ``empirical`` (over every storm),
+        ``grid_best`` and ``grid_best_valve`` (the grid's least risky opening), ``gap``
+        (``empirical / grid_best - 1``), ``storms_met`` and ``n_storms``.
+    """
+    from stormbo.acquisition.risk import empirical_risk
+
+    result = optimizer.run()
+    x = np.asarray(result.recommended_x, dtype=np.float64)
+    truth = optimizer.env.evaluate_storms(x[None, :])[0]
+    grid = empirical_risk(outcomes, optimizer.risk, optimizer.alpha)
+    best = int(np.argmin(grid))
+    empirical = float(empirical_risk(truth, optimizer.risk, optimizer.alpha)[0])
+    return {"valve": float(x[0]), "simulations": int(optimizer.budget), "risk": optimizer.risk,
+            "alpha": float(optimizer.alpha), "predicted": float(result.risk), "empirical": empirical,
+            "grid_best": float(grid[best]), "grid_best_valve": float(np.asarray(valves)[best]),
+            "gap": empirical / float(grid[best]) - 1.0,
+            "storms_met": int((truth <= math.exp(tolerance)).sum()), "n_storms": int(len(truth))}
+
+
 # --- wording ---------------------------------------------------------------------------------
 
 def describe_risk(rec: RiskAwareRecommendation) -> str:
@@ -189,6 +224,17 @@ def describe_model(decision: dict, n_samples: int, quantile: float, model: str =
             f"(predicted {100 * quantile:g}% quantile {decision['predicted_quantile']:.4f}; empirically "
             f"{decision['empirical_quantile']:.4f}, meeting the objective under {decision['storms_met']} of "
             f"{decision['n_storms']} storms).")
+
+
+def describe_risk_bo(decision: dict) -> str:
+    r"""A :func:`risk_bo_decision` in one sentence."""
+    name = {"cvar": "CVaR", "var": "VaR"}.get(decision["risk"], decision["risk"])
+    level = f"_{decision['alpha']:g}" if decision["risk"] in ("cvar", "var") else ""
+    return (f"Risk-aware BO ({name}{level}, {decision['simulations']} simulations of (opening, storm) pairs) "
+            f"recommends {decision['valve']:.3f} (predicted {name}{level} {decision['predicted']:.4f}; empirically "
+            f"{decision['empirical']:.4f} over the {decision['n_storms']} storms, {100 * decision['gap']:+.2f}% from "
+            f"the grid's best {decision['grid_best']:.4f} at {decision['grid_best_valve']:.2f}; it meets the "
+            f"objective under {decision['storms_met']} of {decision['n_storms']} storms).")
 
 
 # --- helpers ---------------------------------------------------------------------------------

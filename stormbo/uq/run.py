@@ -16,7 +16,13 @@ from stormbo.models import MODELS
 from stormbo.uq.grid import empirical_outcomes, empirical_summary, noise_dependence, valve_grid
 from stormbo.uq.io import SAMPLINGS, UQResult, write_uq
 from stormbo.uq.metrics import fit_model, predict, sampled_valves, uq_metrics
-from stormbo.uq.recommendation import describe_model, model_recommendation, risk_aware
+from stormbo.uq.recommendation import (
+    describe_model,
+    describe_risk_bo,
+    model_recommendation,
+    risk_aware,
+    risk_bo_decision,
+)
 from stormbo.uq.sampling import bo_samples, samples_frame, uniform_samples
 
 
@@ -40,6 +46,9 @@ class UQConfig:
             :class:`~stormbo.models.MostLikelyHeteroscedasticGP`).
         quantile: Upper quantile of the risk-aware recommendation.
         tolerance: Share of the inflow allowed to flood or exceed (0: none).
+        risk_budget: Simulations of :class:`~stormbo.optim.RiskAwareBO` (CVaR at
+            ``risk_alpha``), whose decision is reported beside the grid's (0: not run).
+        risk_alpha: Its risk level, in (0, 1).
     """
 
     n_valves: int = 101
@@ -52,6 +61,8 @@ class UQConfig:
     input_warping: bool = True
     quantile: float = 0.95
     tolerance: float = 0.0
+    risk_budget: int = 100
+    risk_alpha: float = 0.9
 
     def check(self) -> UQConfig:
         """Validate the sizes and seeds (``ValueError`` naming the field); returns ``self``."""
@@ -72,6 +83,12 @@ class UQConfig:
             raise ValueError(f"quantile must be in [0.5, 1), got {self.quantile!r}")
         if not isinstance(self.tolerance, (int, float)) or not (math.isfinite(self.tolerance) and self.tolerance >= 0):
             raise ValueError(f"tolerance must be finite and >= 0, got {self.tolerance!r}")
+        if isinstance(self.risk_budget, bool) or not isinstance(self.risk_budget, (int, np.integer)) \
+                or self.risk_budget < 0 or self.risk_budget == 1:
+            raise ValueError(f"risk_budget must be 0 (not run) or an integer >= 2, got {self.risk_budget!r}")
+        if isinstance(self.risk_alpha, bool) or not isinstance(self.risk_alpha, (int, float)) \
+                or not 0.0 < self.risk_alpha < 1.0:
+            raise ValueError(f"risk_alpha must be in (0, 1), got {self.risk_alpha!r}")
         return self
 
 
@@ -94,6 +111,9 @@ def run_uq(
        the openings the samples cover.
     4. **Risk-aware recommendation** (:mod:`stormbo.uq.recommendation`): from the empirical
        outcomes, and the decision of the MLH-GP fitted to BO's samples.
+    5. **Risk-aware BO** (``risk_budget > 0``): :class:`~stormbo.optim.RiskAwareBO`'s CVaR
+       decision, simulated under every storm and set beside the grid's best
+       (``recommendation.extra["risk_bo"]``; its run in ``out/risk-bo/``, resumed).
 
     Writes, when ``out`` is given, ``storms.csv``, ``empirical_outcomes.csv`` (and its
     ``.json`` record) and everything of :func:`~stormbo.uq.write_uq`.
@@ -120,6 +140,13 @@ def run_uq(
         out.mkdir(parents=True, exist_ok=True)
     seconds = {}
     try:
+        risk_optimizer = None
+        if config.risk_budget:  # built first: bad options fail before any simulation
+            from stormbo.optim.risk_bo import RiskAwareBO
+
+            risk_optimizer = RiskAwareBO(env, budget=config.risk_budget, seed=config.seed, risk="cvar",
+                                         alpha=config.risk_alpha, out=None if out is None else out / "risk-bo",
+                                         resume=out is not None, progress=progress)
         t0 = time.perf_counter()
         valves = valve_grid(config.n_valves)
         if out is not None:
@@ -164,6 +191,14 @@ def run_uq(
                                         config.tolerance)
         recommendation.extra["mlhgp_bo"] = by_model
         recommendation.text += " " + describe_model(by_model, config.budget, config.quantile)
+        if risk_optimizer is not None:
+            t0 = time.perf_counter()
+            recommendation.extra["risk_bo"] = decision = risk_bo_decision(risk_optimizer, valves, outcomes,
+                                                                          config.tolerance)
+            recommendation.text += " " + describe_risk_bo(decision)
+            seconds["risk_bo"] = time.perf_counter() - t0
+            if log:
+                log(f"risk-aware BO ({config.risk_budget} simulations): {seconds['risk_bo']:.1f} s")
         result = UQResult(valves, outcomes, empirical_summary(valves, outcomes), samples, predictions, metrics,
                           noise_dependence(valves, outcomes), recommendation, by_model, seconds, fits,
                           metrics_sampled)

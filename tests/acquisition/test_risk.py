@@ -3,7 +3,7 @@ import pytest
 import torch
 from botorch.acquisition.risk_measures import CVaR
 
-from stormbo.acquisition.risk import RiskMeasure, risk_weights
+from stormbo.acquisition.risk import RiskMeasure, empirical_risk, risk_weights
 
 
 def numpy_cvar(L, alpha):
@@ -44,3 +44,14 @@ def test_botorchs_cvar_averages_one_storm_more_than_the_tail():
     worst = torch.sort(L, descending=True).values
     assert botorch == pytest.approx(worst[:3].mean().item(), rel=1e-12)
     assert (risk_weights(L, "cvar", 0.9) * L).sum().item() == pytest.approx(worst[:2].mean().item(), rel=1e-12)
+
+
+def test_empirical_risk_of_rows_against_numpy():
+    outcomes = np.random.default_rng(3).lognormal(size=(4, 20))
+    for alpha in (0.9, 0.75):
+        assert empirical_risk(outcomes, "cvar", alpha) == pytest.approx([numpy_cvar(r, alpha) for r in outcomes],
+                                                                        rel=1e-12)
+    assert empirical_risk(outcomes, "var", 0.9) == pytest.approx(np.quantile(outcomes, 0.9, axis=1,
+                                                                             method="inverted_cdf"), rel=1e-15)
+    assert empirical_risk(outcomes, "worst") == pytest.approx(outcomes.max(axis=1), rel=1e-15)
+    assert empirical_risk(outcomes[0], "mean") == pytest.approx([outcomes[0].mean()], rel=1e-14)

@@ -13,7 +13,7 @@ from stormbo.uq import UQConfig, plot_uq, read_table, read_uq, run_uq, valve_gri
 from tests.uq.test_metrics import _metrics_by_loop
 from tests.uq.test_recommendation import _quantile
 
-SMALL = UQConfig(n_valves=11, budget=20, n_uniform=20, seed=0)
+SMALL = UQConfig(n_valves=11, budget=20, n_uniform=20, seed=0, risk_budget=12)
 FILES = ("empirical.csv", "empirical_outcomes.csv", "samples_bo.csv", "samples_uniform.csv", "predictions.csv",
          "metrics.csv", "metrics_sampled.csv", "recommendation.txt")
 
@@ -56,9 +56,29 @@ def test_the_files_agree_with_each_other(small_run):
         std_error, coverage = _metrics_by_loop(p.reset_index(drop=True), outcomes, covered)
         assert row.std_error == pytest.approx(std_error, rel=1e-12) and row.coverage95 == coverage
     summary = json.loads((out / "uq.json").read_text())
-    assert summary["config"]["budget"] == 20 and set(summary["seconds"]) == {"empirical", "bo", "uniform", "models"}
+    assert summary["config"]["budget"] == 20 and set(summary["seconds"]) == {"empirical", "bo", "uniform", "models", "risk_bo"}
     assert (out / "recommendation.txt").read_text() == result.recommendation.text + "\n"
     assert "empirical grid: 55 simulations" in messages[0]
+
+
+def test_risk_aware_bo_beside_the_grid(small_run):
+    out, result, messages = small_run
+    decision = result.recommendation.extra["risk_bo"]
+    history = pd.read_csv(out / "risk-bo" / "history.csv")
+    assert len(history) == 12 and decision["simulations"] == 12
+    assert decision["valve"] in history["x_0"].to_numpy()  # an evaluated opening
+    # CVaR_0.9 over 5 equiprobable storms is the worst storm's outcome (a tail of half a storm)
+    with UncertainTheta(n_storms=5, max_workers=0) as env:
+        truth = env.evaluate_storms(np.array([[decision["valve"]]]))[0]
+    assert decision["empirical"] == pytest.approx(truth.max(), rel=1e-12)
+    assert decision["storms_met"] == int((truth <= 1.0).sum())
+    worst = result.outcomes.max(axis=1)
+    assert decision["grid_best"] == pytest.approx(worst.min(), rel=1e-12)
+    assert decision["grid_best_valve"] == result.valves[int(np.argmin(worst))]
+    assert decision["gap"] == pytest.approx(truth.max() / worst.min() - 1.0, rel=1e-9)
+    assert f"recommends {decision['valve']:.3f}" in (out / "recommendation.txt").read_text()
+    assert read_uq(out).recommendation.extra["risk_bo"] == decision
+    assert any(m.startswith("risk-aware BO (12 simulations)") for m in messages)
 
 
 def test_samples_are_the_scenario_under_the_drawn_storm(small_run):
@@ -83,10 +103,10 @@ def test_recommendations_against_the_outcomes(small_run):
     assert by_model["valve"] == valves[int(np.argmin(predicted))]
     assert by_model["storms_met"] == sum(x <= 1.0 for x in outcomes[valves.index(by_model["valve"])])
     assert rec.extra["mlhgp_bo"] == by_model
-    assert rec.text.endswith(f"The MLH-GP fitted to the 20 BO evaluations recommends {by_model['valve']:.2f} "
-                             f"(predicted 95% quantile {by_model['predicted_quantile']:.4f}; empirically "
-                             f"{by_model['empirical_quantile']:.4f}, meeting the objective under "
-                             f"{by_model['storms_met']} of 5 storms).")
+    assert (f"The MLH-GP fitted to the 20 BO evaluations recommends {by_model['valve']:.2f} "
+            f"(predicted 95% quantile {by_model['predicted_quantile']:.4f}; empirically "
+            f"{by_model['empirical_quantile']:.4f}, meeting the objective under "
+            f"{by_model['storms_met']} of 5 storms). Risk-aware BO") in rec.text
 
 
 def test_noise_depends_on_the_valve_in_the_small_run(small_run):
@@ -143,7 +163,8 @@ def test_plot_uq_draws_each_model_and_sampling(small_run):
 
 def test_bad_input_is_refused_before_anything_runs(tmp_path):
     for bad in [dict(budget=0), dict(n_uniform=1), dict(n_init=1), dict(n_valves=1), dict(seed=-1),
-                dict(budget=3, n_init=5), dict(quantile=1.0), dict(tolerance=-0.1), dict(input_warping=1)]:
+                dict(budget=3, n_init=5), dict(quantile=1.0), dict(tolerance=-0.1), dict(input_warping=1),
+                dict(risk_budget=1), dict(risk_alpha=1.0)]:
         field = next(iter(bad)) if "n_init" not in bad else "n_init"
         with pytest.raises(ValueError, match=field):
             run_uq(config=UQConfig(**bad), out=tmp_path / "never")
@@ -156,7 +177,8 @@ def test_cli_uq(small_run, tmp_path, capsys):
     out, _, _ = small_run
     for name in ("empirical_outcomes.csv", "empirical_outcomes.json"):  # the grid of the small run, reused
         shutil.copy(out / name, tmp_path / name)
-    code = main(["uq", "--out", str(tmp_path), "--storms", "5", "--valves", "11", "--budget", "8", "--uniform", "6"])
+    code = main(["uq", "--out", str(tmp_path), "--storms", "5", "--valves", "11", "--budget", "8", "--uniform", "6",
+                 "--risk-budget", "0"])
     assert code == 0
     text = capsys.readouterr().out
     assert "std_error" in text and "mlhgp" in text and "read from" in text
