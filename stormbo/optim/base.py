@@ -131,6 +131,17 @@ class OptimizationResult:
         }
 
 
+def _policy_of(objective: Any) -> dict:
+    """A closed-loop env's policy and control step, as plain data (nothing for a static one,
+    so static runs keep their run.json): two policies of one width are told apart."""
+    from stormbo.control.base import Static
+
+    policy = getattr(objective, "policy", None)
+    if policy is None or isinstance(policy, Static):
+        return {}
+    return {"policy": repr(policy), "control_step": float(objective.control_step)}
+
+
 class Optimizer:
     r"""Base of all optimizers: ``Optimizer(objective, budget, seed, ...).run()``.
 
@@ -183,6 +194,7 @@ class Optimizer:
         """Plain data identifying the run; a resumed run must match it (but for a larger budget)."""
         return {"optimizer": self.name, "seed": self.seed, "budget": self.budget,
                 "dim": self.dim, "objective": getattr(self.objective, "name", repr(self.objective)),
+                **_policy_of(self.objective),
                 **({} if self.initial_X is None else {"initial_X": self.initial_X.tolist()})}
 
     def _check_initial_X(self, initial_X: Any) -> np.ndarray | None:

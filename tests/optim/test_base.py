@@ -394,3 +394,26 @@ def test_a_plain_objective_with_terms_has_them_recorded_and_one_without_has_none
     opt = RandomSearch(branin, budget=2, seed=0, progress=False)
     opt.run()
     assert opt.last_evaluations.term_names == () and opt.last_evaluations.terms.shape == (2, 0)
+
+
+def test_two_policies_of_one_width_are_told_apart_on_resume(tmp_path):
+    from stormbo.control import DepthRule, Schedule
+    from stormbo.envs import SWMMEnv
+
+    with Theta(max_workers=0) as theta:
+        inp, objective = theta.run_inp, theta.objective
+    rule, schedule = DepthRule(["1", "2"], ["P1", "P2"]), Schedule(["1", "2"], windows=3)
+    assert rule.n_params == schedule.n_params == 6
+    with SWMMEnv(inp, objective, policy=rule, name="theta", max_workers=0) as env:
+        RandomSearch(env, budget=2, seed=0, out=tmp_path, progress=False).run()
+        saved = json.loads((tmp_path / "run.json").read_text())
+        assert saved["policy"] == repr(rule) and saved["control_step"] == 900.0
+    with SWMMEnv(inp, objective, policy=schedule, name="theta", max_workers=0) as env:
+        with pytest.raises(ResumeError, match="differences.*policy"):
+            RandomSearch(env, budget=2, seed=0, out=tmp_path, resume=True, progress=False).run()
+    with SWMMEnv(inp, objective, policy=rule, name="theta", control_step=300.0, max_workers=0) as env:
+        with pytest.raises(ResumeError, match="control_step"):
+            RandomSearch(env, budget=2, seed=0, out=tmp_path, resume=True, progress=False).run()
+    with Theta(max_workers=0) as env:  # a static run's record names no policy (today's run.json)
+        RandomSearch(env, budget=2, seed=0, out=tmp_path / "static", progress=False).run()
+        assert "policy" not in json.loads((tmp_path / "static" / "run.json").read_text())
