@@ -120,8 +120,8 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> Te
     nonnegative = torch.as_tensor(T[:, kept].min(axis=0) >= 0.0)
     if not len(kept):
         return TermModel(None, kept, nonnegative, constant, None)
-    train_X = torch.as_tensor(X, dtype=torch.double)
-    train_Y = bilog(torch.as_tensor(T[:, kept], dtype=torch.double))
+    train_X = torch.tensor(X)  # copies (torch.tensor): X may be a read-only view of a pandas frame
+    train_Y = bilog(torch.tensor(T[:, kept]))
     B = torch.as_tensor(bounds, dtype=torch.double)
     models, jitters = [], []
     with manual_seed(seed):
@@ -157,7 +157,7 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
         raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
     sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
     if name == "qlognei":
-        return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.as_tensor(X, dtype=torch.double),
+        return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.tensor(np.asarray(X, dtype=np.float64)),
                                             sampler=sampler, objective=terms.objective(), prune_baseline=True)
-    best_f = (-bilog(torch.as_tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
+    best_f = (-bilog(torch.tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
     return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective())

@@ -1,4 +1,5 @@
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -45,6 +46,14 @@ def test_the_term_gps_reproduce_the_data_and_leave_constant_terms_out():
     assert spearmanr(value.numpy(), -y).statistic > 0.95
     acq = composite_acquisition(fitted, "logei", X, y, mc_samples=64, seed=0)
     assert float(acq.best_f) == -np.log1p(y.min())
+    for array in (X, T, y):  # read-only arrays (e.g. views of a pandas frame) are taken without a warning
+        array.flags.writeable = False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0)
+        for name in ("logei", "qlognei"):
+            composite_acquisition(again, name, X, y, mc_samples=64, seed=0)
+    T = T.copy()
     with pytest.raises(ValueError, match="unknown"):
         T[3, 1] = np.nan
         fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0)
