@@ -159,10 +159,29 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
         table["sims_to_reach_median"] = frame.groupby("approach")["sims_to_reach"].median()
         table["within_1pct_and_meets_95pct"] = frame.assign(ok=frame.within_1pct & frame.meets_95pct) \
             .groupby("approach")["ok"].sum()
+    table["risk_bo_lower"], table["p_vs_risk_bo"] = zip(*[paired(frame, a) for a in table.index])
     lines.append(markdown(table))
+    lines += ["", "*risk_bo_lower*: the seeds (of those both ran) where risk-bo's decision has the lower "
+              "empirical CVaR_0.9; *p_vs_risk_bo*: the paired two-sided Wilcoxon signed-rank test over them."]
     frame.drop(columns=["outcomes"]).to_csv(base / "summary.csv", index=False)
     (base / "summary.md").write_text("\n".join(lines) + "\n")
     return table
+
+
+def paired(frame: pd.DataFrame, approach: str) -> tuple[str, float]:
+    """risk-bo against ``approach`` over the seeds both ran: ``"k/n"`` seeds where risk-bo's
+    empirical CVaR is lower, and the paired Wilcoxon p (NaN: fewer than 2 seeds, or identical)."""
+    from scipy.stats import wilcoxon
+
+    if approach == "risk-bo":
+        return "", math.nan
+    cvar = frame.pivot_table(index="seed", columns="approach", values="cvar")
+    if "risk-bo" not in cvar:
+        return "", math.nan
+    both = cvar[["risk-bo", approach]].dropna()
+    diff = both[approach] - both["risk-bo"]
+    p = float(wilcoxon(both["risk-bo"], both[approach]).pvalue) if len(both) > 1 and (diff != 0).any() else math.nan
+    return f"{int((diff > 0).sum())}/{len(both)}", p
 
 
 def figure_theta(base: Path, path: Path, runs: int = 3) -> Path:
