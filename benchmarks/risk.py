@@ -135,8 +135,6 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
     if not rows:
         return pd.DataFrame()
     frame = pd.DataFrame(rows)
-    if scenario != "theta":  # early gamma runs recorded theta's mark, which gamma's objective does not have
-        frame = frame.drop(columns=["storms_met"], errors="ignore")
     lines = [f"# {scenario}: empirical CVaR_0.9 of the recommended decision over every storm", ""]
     if scenario == "theta":
         grid, outcomes = read_theta_grid()
