@@ -27,10 +27,20 @@ One unit of budget is one simulation of one (decision, storm) pair. Each iterati
    ``"variance"`` (largest ``sd_k``) and ``"random"`` (uniform) are the rules to compare
    with (``benchmarks/risk.py``).
 
-The recommendation is the evaluated decision of lowest predicted risk (posterior mean of
-the risk measure over ``mc_samples`` samples, with the final model): ``result.recommended_x``
-and ``result.risk``. As in :class:`~stormbo.optim.BayesianOptimization`, the argmin is taken
-where the model has seen data.
+The last ``n_verify`` simulations (default a tenth of the budget) verify instead of search:
+each iteration takes the incumbent, the evaluated decision of lowest predicted risk, and
+simulates it under the ``q`` storms the storm rule ranks first among those not yet
+simulated at it, so the storms that decide its risk are simulated, not predicted. A
+decision the search simulated once, under one storm, can have a confidently wrong
+prediction under another: on UncertainGamma one recommendation, predicted at a CVaR of
+4.0e4, flooded under the storm the rule ranked first (1.4e7; CVaR 7.1e6). When every storm
+that can be in the tail is known at the incumbent, the next decision in predicted risk is
+verified.
+
+The recommendation is the decision of lowest predicted risk (posterior mean of the risk
+measure over ``mc_samples`` samples, with the final model) among the verified decisions
+(those simulated under at least two storms; among all evaluated decisions without a
+verification phase): ``result.recommended_x`` and ``result.risk``.
 
 The risk measures are :mod:`stormbo.acquisition.risk`'s (exact for ``n_w`` equiprobable
 storms; why not BoTorch's ``CVaR`` / ``VaR`` is said there). Why qLogEI and not qLogNEI:
@@ -198,6 +208,9 @@ class RiskAwareBO(Optimizer):
             decision): fewer, larger iterations for large budgets.
         num_restarts, raw_samples: Of the acquisition's optimization.
         mc_samples: Quasi-MC samples of the acquisition and of the predicted risk.
+        n_verify: The last simulations that verify the incumbent (see the module), in
+            ``[0, budget - n_init]`` (default ``budget // 10``, at most ``budget - n_init``;
+            an extended run verifies at the end of each budget it was run to).
         model_options: Options of :class:`~stormbo.models.HomoscedasticGP` (default
             ``{"input_warping": True}``: theta's performance falls steeply over the first
             16% of the opening and is flat after it, see :mod:`stormbo.uq`).
@@ -224,6 +237,7 @@ class RiskAwareBO(Optimizer):
         num_restarts: int = 5,
         raw_samples: int = 128,
         mc_samples: int = 64,
+        n_verify: int | None = None,
         model_options: dict | None = None,
         **kwargs: Any,
     ):
@@ -260,6 +274,11 @@ class RiskAwareBO(Optimizer):
         self.n_init = int(n_init)
         self.num_restarts, self.raw_samples, self.mc_samples = int(num_restarts), int(raw_samples), int(mc_samples)
         self.q = int(q)
+        if n_verify is not None and (isinstance(n_verify, bool) or not isinstance(n_verify, (int, np.integer))
+                                     or not 0 <= n_verify <= self.budget - self.n_init):
+            raise ValueError(f"n_verify must be an integer in [0, budget - n_init = {self.budget - self.n_init}], "
+                             f"got {n_verify!r}")
+        self.n_verify_option = None if n_verify is None else int(n_verify)
         self.model_options = {"input_warping": True, **(model_options or {})}
 
     @property
@@ -272,7 +291,14 @@ class RiskAwareBO(Optimizer):
                 "storm_rule": self.storm_rule, "transform": self.transform, "features": features,
                 "storms": list(self.env.storms.names), "num_restarts": self.num_restarts,
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
+                "n_verify": "budget // 10" if self.n_verify_option is None else self.n_verify_option,
                 **({"q": self.q} if self.q > 1 else {})}
+
+    def n_verify(self, budget: int) -> int:
+        """The simulations that verify the incumbent at the end of a run to ``budget``."""
+        if self.n_verify_option is not None:
+            return min(self.n_verify_option, max(0, budget - self.n_init))
+        return min(budget // 10, max(0, budget - self.n_init))
 
     def _adopt(self, saved: dict) -> None:
         n_init = saved.get("n_init")
@@ -320,14 +346,22 @@ class RiskAwareBO(Optimizer):
             entropy = [self.seed, iteration, 1] + ([k] if k else [])  # k = 0: the stream of q = 1
             rng = np.random.default_rng(np.random.SeedSequence(entropy))
             return int(rng.integers(self.n_storms)) if free.size == self.n_storms else int(rng.choice(free))
+        score = self.storm_scores(model, x, seed)
+        return int(free[int(np.argmax(score[free]))])
+
+    def storm_scores(self, model: OverStorms, x: np.ndarray, seed: int) -> np.ndarray:
+        r"""``n_storms`` scores of simulating decision ``x`` (``d``) under each storm, by
+        ``storm_rule`` (``"tail-variance"``: ``p_k sd_k``; ``"variance"``: ``sd_k``; ``"random"``:
+        the tail weight ``p_k``, 0 for a storm that cannot be in the tail)."""
         with torch.no_grad(), quiet_jitter():
             posterior = model.posterior(torch.as_tensor(x, dtype=torch.double).reshape(1, 1, -1))
             score = posterior.variance.reshape(-1).clamp_min(0.0).sqrt()
             if self.storm_rule != "variance":
                 samples = SobolQMCNormalSampler(torch.Size([self.mc_samples]), seed=seed)(posterior)
                 losses = self.objective_function().losses(samples).reshape(self.mc_samples, self.n_storms)
-                score = risk_weights(losses, self.risk, self.alpha).mean(dim=0) * score
-        return int(free[int(torch.argmax(score[torch.as_tensor(free)]))])
+                weights = risk_weights(losses, self.risk, self.alpha).mean(dim=0)
+                score = weights if self.storm_rule == "random" else weights * score
+        return score.numpy()
 
     def propose(self, X: np.ndarray, y: np.ndarray, iteration: int, q: int = 1) -> tuple[np.ndarray, np.ndarray]:
         r"""The next ``q`` (decision, storm) pairs given the simulations so far (``n x (d + 1)``,
@@ -349,16 +383,49 @@ class RiskAwareBO(Optimizer):
             storms.append(self.choose_storm(model, x, seed, iteration, k, taken))
         return X_next, np.array(storms, dtype=np.int64)
 
-    def recommend(self, X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, dict]:
-        r"""The evaluated decision of lowest predicted risk, its predicted risk and plain data."""
+    def verify(self, X: np.ndarray, y: np.ndarray, iteration: int, q: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        r"""The next ``q`` (decision, storm) pairs of the verification phase: the incumbent
+        (the evaluated decision of lowest predicted risk whose tail storms are not all
+        simulated) under the storms ``storm_scores`` ranks first among those not simulated at
+        it; the next decision in predicted risk when those run out. ``q x d`` and ``q``."""
+        seed = self._seed(iteration)
+        model = self.fit(X, y, seed)
+        evaluated, counts = np.unique(X[:, :self.d], axis=0, return_counts=True)
+        order = np.argsort(self.predicted_risk(model, evaluated, seed), kind="stable")
+        decisions: list[np.ndarray] = []
+        storms: list[int] = []
+        for k in order:
+            x = evaluated[k]
+            known = set(X[np.all(X[:, :self.d] == x, axis=1), self.d].astype(np.int64).tolist())
+            score = self.storm_scores(model, x, seed)
+            ranked = [int(j) for j in np.argsort(-score, kind="stable") if int(j) not in known and score[j] > 0.0]
+            for j in ranked[:q - len(storms)]:
+                decisions.append(x)
+                storms.append(j)
+            if len(storms) == q:
+                break
+        if len(storms) < q:  # every tail storm known at every decision: the search takes the rest
+            X_more, more = self.propose(X, y, iteration, q=q - len(storms))
+            decisions.extend(X_more)
+            storms.extend(more.tolist())
+        return np.array(decisions).reshape(q, self.d), np.array(storms, dtype=np.int64)
+
+    def recommend(self, X: np.ndarray, y: np.ndarray, verified: bool = False) -> tuple[np.ndarray, float, dict]:
+        r"""The decision of lowest predicted risk, its predicted risk and plain data: among
+        the decisions simulated under at least two storms if ``verified`` (and there are
+        any), else among all evaluated decisions."""
         seed = self._seed(10**6)
         model = self.fit(X, y, seed)
-        evaluated = np.unique(X[:, :self.d], axis=0)
+        evaluated, counts = np.unique(X[:, :self.d], axis=0, return_counts=True)
+        among = "the evaluated decisions"
+        if verified and np.any(counts >= 2):
+            evaluated, counts = evaluated[counts >= 2], counts[counts >= 2]
+            among = "the verified decisions (simulated under at least two storms)"
         risks = self.predicted_risk(model, evaluated, seed)
         k = int(np.argmin(risks))
         return evaluated[k].copy(), float(risks[k]), {
-            "rule": f"lowest predicted {self.risk} among the evaluated decisions", "risk": self.risk,
-            "alpha": self.alpha, "predicted": float(risks[k]), "n_decisions": len(evaluated)}
+            "rule": f"lowest predicted {self.risk} among {among}", "risk": self.risk, "alpha": self.alpha,
+            "predicted": float(risks[k]), "n_decisions": len(evaluated), "storms_simulated": int(counts[k])}
 
     def initial_design(self) -> np.ndarray:
         r"""``n_init x (d + 1)``: scrambled Sobol decisions, each with a storm (its last
@@ -375,11 +442,17 @@ class RiskAwareBO(Optimizer):
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            X_next, storms = self.propose(evaluations.X, evaluations.y, iteration, q=evaluations.batch(self.q))
+            end = evaluations.n + evaluations.batch(evaluations.remaining)  # the end of this run's budget, or
+            start = end - self.n_verify(end)                              # of the earlier run it extends
+            if evaluations.n >= start:
+                X_next, storms = self.verify(evaluations.X, evaluations.y, iteration, q=evaluations.batch(self.q))
+            else:
+                q = min(evaluations.batch(self.q), start - evaluations.n)
+                X_next, storms = self.propose(evaluations.X, evaluations.y, iteration, q=q)
             seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(np.column_stack([X_next, storms.astype(np.float64)]))
             iteration += 1
-        x, risk, rule = self.recommend(evaluations.X, evaluations.y)
+        x, risk, rule = self.recommend(evaluations.X, evaluations.y, verified=self.n_verify(self.budget) > 0)
         return {"recommended_x": x, "risk": risk, "iterations": iteration, "features": self.feature_names,
                 "storm_rule": self.storm_rule,
                 "seconds_per_iteration": float(np.mean(seconds)) if seconds else 0.0, "recommendation": rule}
