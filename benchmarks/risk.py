@@ -246,9 +246,9 @@ def main() -> None:
             info = run_one(args.scenario, approach, seed, budget, run, args.workers, args.q or DEFAULT_Q[args.scenario])
             run.mkdir(parents=True, exist_ok=True)
             (run / "truth.json").write_text(json.dumps(info, indent=2))
+            met = f" met {info['storms_met']}/{info['n_storms']}" if "storms_met" in info else ""
             print(f"{args.scenario} {approach} seed {seed}: x={np.round(info['x'], 4).tolist()} "
-                  f"CVaR_0.9={info['cvar']:.6f} met {info['storms_met']}/{info['n_storms']} "
-                  f"({info['seconds']:.0f} s)", flush=True)
+                  f"CVaR_0.9={info['cvar']:.6g}{met} ({info['seconds']:.0f} s)", flush=True)
             summarize(args.scenario, base)
     print(summarize(args.scenario, base).to_string())
     if args.scenario == "theta" and any(base.glob("risk-bo-[0-9]*/history.csv")):
