@@ -13,7 +13,11 @@ Every optimizer (:class:`~stormbo.optim.bo.BayesianOptimization`,
   has seen, so it proposes the same decisions again, and those already on disk are answered
   from disk instead of simulated. A run killed at any point and resumed ends with the same
   history as an uninterrupted run of the same seed; a finished run resumed with a larger
-  budget continues, its first evaluations unchanged.
+  budget continues, its first evaluations unchanged. An optimizer whose proposal depends
+  only on the evaluations so far and its iteration (BO, risk-aware BO) takes the batches
+  on disk as they are (:meth:`Evaluations.replayed`) instead of fitting its model again for
+  each, and proposes again only the last batch on disk, where a change of its settings or
+  software shows: resuming a run of 300 simulations costs one iteration, not 60.
 
 The objective is anything that follows :class:`Objective`: a callable ``n x d -> n x 1``
 with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and so does a
@@ -301,6 +305,20 @@ class Evaluations:
         one extends, so an extended run replays the batches that run made."""
         ends = [b for b in self.earlier_budgets if b > self.n] + [self.budget]
         return max(0, min(q, ends[0] - self.n))
+
+    def replayed(self, q: int) -> np.ndarray | None:
+        r"""The next ``q`` decisions (``q x d``) of a resumed run, if they are on disk and
+        are not its last batch there (more evaluations follow them on disk), else None.
+
+        For an optimizer whose proposal is a function of the evaluations so far and of its
+        iteration only: it may take these instead of proposing them again. The last batch
+        on disk is always proposed again (and :meth:`evaluate` checks it against the disk),
+        so a resumed run whose settings or software changed is still refused.
+        """
+        rows = range(self.n, self.n + q)
+        if q < 1 or not all(i in self.stored for i in rows) or self.n + q not in self.stored:
+            return None
+        return np.array([self.stored[i][0] for i in rows])
 
     def evaluate(self, X: np.ndarray) -> np.ndarray:
         r"""Evaluate a batch of decisions (answering from disk what a resumed run has).

@@ -337,9 +337,11 @@ class BayesianOptimization(Optimizer):
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            terms = evaluations.terms if self.composite else None
-            X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration, terms)
-            seconds.append(time.perf_counter() - t0)
+            X_next = evaluations.replayed(evaluations.batch(self.q))  # a resumed run's batches on disk
+            if X_next is None:
+                terms = evaluations.terms if self.composite else None
+                X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration, terms)
+                seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1
         k, rule = self.recommend(evaluations.X, evaluations.y)

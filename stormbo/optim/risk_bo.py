@@ -444,13 +444,15 @@ class RiskAwareBO(Optimizer):
             t0 = time.perf_counter()
             end = evaluations.n + evaluations.batch(evaluations.remaining)  # the end of this run's budget, or
             start = end - self.n_verify(end)                              # of the earlier run it extends
-            if evaluations.n >= start:
-                X_next, storms = self.verify(evaluations.X, evaluations.y, iteration, q=evaluations.batch(self.q))
-            else:
-                q = min(evaluations.batch(self.q), start - evaluations.n)
-                X_next, storms = self.propose(evaluations.X, evaluations.y, iteration, q=q)
-            seconds.append(time.perf_counter() - t0)
-            evaluations.evaluate(np.column_stack([X_next, storms.astype(np.float64)]))
+            verifying = evaluations.n >= start
+            q = evaluations.batch(self.q) if verifying else min(evaluations.batch(self.q), start - evaluations.n)
+            pairs = evaluations.replayed(q)  # a resumed run's batches on disk
+            if pairs is None:
+                step = self.verify if verifying else self.propose
+                X_next, storms = step(evaluations.X, evaluations.y, iteration, q=q)
+                pairs = np.column_stack([X_next, storms.astype(np.float64)])
+                seconds.append(time.perf_counter() - t0)
+            evaluations.evaluate(pairs)
             iteration += 1
         x, risk, rule = self.recommend(evaluations.X, evaluations.y, verified=self.n_verify(self.budget) > 0)
         return {"recommended_x": x, "risk": risk, "iterations": iteration, "features": self.feature_names,

@@ -191,6 +191,33 @@ def test_a_finished_run_extends_to_a_larger_budget(branin, tmp_path, name, optio
         make_optimizer(name, branin, k, 1, out=tmp_path, resume=True, progress=False, **options).run()
 
 
+def test_a_resumed_bo_run_proposes_again_only_its_last_batch_on_disk(branin, tmp_path):
+    from stormbo.optim import BayesianOptimization
+
+    class Counting(BayesianOptimization):  # the real BO, its proposals counted
+        calls = 0
+
+        def propose(self, *args, **kwargs):
+            type(self).calls += 1
+            return super().propose(*args, **kwargs)
+
+    options = dict(budget=10, seed=1, n_init=4, progress=False, **BO_FAST)
+    full = BayesianOptimization(branin, out=tmp_path / "full", **options).run()
+    lines = (tmp_path / "full" / "evaluations.csv").read_text().splitlines(keepends=True)
+    fields = lines[8].split(",")
+    changed = ",".join(fields[:3] + [repr(float(fields[3]) / 2)] + fields[4:])  # evaluation 8's x_0
+    for name, kept in (("killed", lines[:9]), ("changed", lines[:8] + [changed])):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "run.json").write_bytes((tmp_path / "full" / "run.json").read_bytes())
+        (tmp_path / name / "evaluations.csv").write_text("".join(kept))  # a run killed after 8 evaluations
+    resumed = Counting(branin, out=tmp_path / "killed", resume=True, **options)
+    assert same_history(resumed.run().history, full.history)
+    assert Counting.calls == 3  # evaluation 8 (the last on disk, checked against it), then 9 and 10
+    assert resumed.last_evaluations.n_simulated == 2
+    with pytest.raises(ResumeError, match="evaluation 8 on disk was"):  # a changed last batch is refused
+        BayesianOptimization(branin, out=tmp_path / "changed", resume=True, **options).run()
+
+
 def test_an_extension_keeps_the_initial_design_the_run_started_with(branin, tmp_path):
     short = make_optimizer("bo", branin, 3, 0, out=tmp_path, progress=False, **BO_FAST).run()  # n_init 2
     extended = make_optimizer("bo", branin, 8, 0, out=tmp_path, resume=True, progress=False, **BO_FAST).run()
