@@ -8,7 +8,8 @@ optimizer's own files, resumed if killed) plus ``truth.json``: the recommended d
 simulated under every storm (``evaluate_storms``) and its empirical risk. A run whose
 ``truth.json`` exists is skipped, so the script can be killed and started again.
 ``results/risk/<scenario>/summary.csv`` and ``summary.md`` are rewritten from whatever
-runs exist.
+runs exist (with the runs of ``noverify/``: risk-bo before its verification phase, the same
+searches up to its last ``budget // 10`` simulations, which the verified runs resumed).
 
 Approaches (``--budget`` simulations each unless said):
 
@@ -131,7 +132,10 @@ def sims_to_reach(run: Path, approach: str, grid: np.ndarray, outcomes: np.ndarr
 
 
 def summarize(scenario: str, base: Path) -> pd.DataFrame:
-    rows = [json.loads(p.read_text()) for p in sorted(base.glob("*/truth.json"))]
+    rows = [{**json.loads(p.read_text()), "run": str(p.parent)} for p in sorted(base.glob("*/truth.json"))]
+    for p in sorted(base.glob("noverify/*/truth.json")):  # risk-bo before its verification phase
+        row = json.loads(p.read_text())
+        rows.append({**row, "approach": f"{row['approach']}, no verification", "run": str(p.parent)})
     if not rows:
         return pd.DataFrame()
     frame = pd.DataFrame(rows)
@@ -143,8 +147,7 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
         frame["gap"] = frame["cvar"] / best - 1.0
         frame["within_1pct"] = frame["gap"] <= 0.01
         frame["meets_95pct"] = frame["storms_met"] >= 0.95 * frame["n_storms"]
-        frame["sims_to_reach"] = [sims_to_reach(base / f"{r.approach}-{r.seed}", r.approach, grid, outcomes)
-                                  for r in frame.itertuples()]
+        frame["sims_to_reach"] = [sims_to_reach(Path(r.run), r.approach, grid, outcomes) for r in frame.itertuples()]
         lines.append(f"Grid (results/uq, 101 openings): best CVaR_0.9 {best:.6f} at "
                      f"{', '.join(f'{v:.2f}' for v in grid[cvar <= best + 1e-12])}.")
         lines.append("")
@@ -161,7 +164,10 @@ def summarize(scenario: str, base: Path) -> pd.DataFrame:
     lines.append(markdown(table))
     lines += ["", "*risk_bo_lower*: the seeds (of those both ran) where risk-bo's decision has the lower "
               "empirical CVaR_0.9; *p_vs_risk_bo*: the paired two-sided Wilcoxon signed-rank test over them."]
-    frame.drop(columns=["outcomes"]).to_csv(base / "summary.csv", index=False)
+    if frame["approach"].str.endswith(", no verification").any():
+        lines += ["", "*no verification*: risk-bo's runs before its last `budget // 10` simulations verified the "
+                  "incumbent (`results/risk/<scenario>/noverify/`); the verified runs resume them at that point."]
+    frame.drop(columns=["outcomes", "run"]).to_csv(base / "summary.csv", index=False)
     (base / "summary.md").write_text("\n".join(lines) + "\n")
     return table
 
