@@ -12,13 +12,18 @@ the improvement is measured on ``-Bilog(sum)``, the scalar that BoTorch maximize
   orders of magnitude, 0 to ~1e9 on gamma), then ``Standardize``. A term constant over the
   data (e.g. a basin that never flooded) is not modelled: its value enters the sum as a
   constant. A term never negative in the data is held at >= 0 in the samples.
-- The GPs are a ``ModelListGP`` of BoTorch ``SingleTaskGP``s (one per term, independent),
-  with BoTorch's default dimension-scaled priors (Hvarfner et al. 2024), the same MAP fit as
+- The GPs are one batched multi-output BoTorch ``SingleTaskGP`` (an independent GP per
+  term, each with its own hyperparameters: batch shape ``m``), with BoTorch's default
+  dimension-scaled priors (Hvarfner et al. 2024), the same MAP fit as
   ``HomoscedasticGP(priors="dim-scaled")``, BO's scalar default: RBF lengthscales
   ``LogNormal(sqrt(2) + log(d) / 2, sqrt(3))``, noise ``LogNormal(-4, 1)``, ``Normalize``
-  inputs; each fitted by :func:`stormbo.models.utils.fit_mll_with_jitter` (L-BFGS-B),
-  seeded. (One batched multi-output ``SingleTaskGP`` fitted jointly took 2.4x as long on
-  gamma's 9 varying terms at n = 20, measured side by side: 98 joint L-BFGS-B steps.)
+  inputs, ``Standardize`` per term. The terms' hyperparameters are separable, so one
+  L-BFGS-B run on the sum of their marginal log likelihoods
+  (:func:`stormbo.models.utils.fit_mll_with_jitter`, seeded) reaches each term's own
+  optimum: fitted one by one instead, the per-term MLLs agree to 3e-4, at 3.3x the time
+  on gamma (10 varying terms, n = 25: 602 L-BFGS-B steps of one term against 159 joint
+  ones, each costing about the same) and 2.8x on epsilon (6 terms, n = 29), measured
+  side by side. The acquisition's posterior is one batched computation, not ``m``.
 - The acquisition is BoTorch's ``qLogExpectedImprovement`` (or ``qLogNoisyExpectedImprovement``)
   with a ``GenericMCObjective`` and ``best_f = max(-Bilog(y))`` over the evaluations.
 """
@@ -31,7 +36,7 @@ import numpy as np
 import torch
 from botorch.acquisition import AcquisitionFunction, qLogExpectedImprovement, qLogNoisyExpectedImprovement
 from botorch.acquisition.objective import GenericMCObjective
-from botorch.models import ModelListGP, SingleTaskGP
+from botorch.models import SingleTaskGP
 from botorch.models.transforms.input import Normalize
 from botorch.models.transforms.outcome import Standardize
 from botorch.sampling import SobolQMCNormalSampler
@@ -62,7 +67,7 @@ class TermModel:
     r"""The fitted GPs of the varying terms and how they add up to the objective.
 
     Attributes:
-        model: ``ModelListGP`` of ``m`` ``SingleTaskGP``s, one per modelled term, fitted to
+        model: A ``SingleTaskGP`` of ``m`` outputs, one per modelled term, fitted to
             ``Bilog(term)`` (its posterior is over ``... x q x m``); None when no term varies
             over the data.
         kept: ``m`` indices (into the ``n_terms`` columns) of the modelled terms.
@@ -72,7 +77,7 @@ class TermModel:
         jitter: The largest Cholesky jitter a fit needed (``None``: GPyTorch's default).
     """
 
-    model: ModelListGP | None
+    model: SingleTaskGP | None
     kept: np.ndarray
     nonnegative: Tensor
     constant: float
@@ -123,17 +128,12 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> Te
     train_X = torch.tensor(X)  # copies (torch.tensor): X may be a read-only view of a pandas frame
     train_Y = bilog(torch.tensor(T[:, kept]))
     B = torch.as_tensor(bounds, dtype=torch.double)
-    models, jitters = [], []
     with manual_seed(seed):
-        for k in range(len(kept)):
-            gp = SingleTaskGP(train_X, train_Y[:, k:k + 1], input_transform=Normalize(d=X.shape[1], bounds=B),
-                              outcome_transform=Standardize(m=1))
-            gp.bounds = B  # where fit_mll_with_jitter checks the fitted posterior
-            jitters.append(fit_mll_with_jitter(gp, f"composite SingleTaskGP of term {int(kept[k])}"))
-            models.append(gp)
-    model = ModelListGP(*models).eval()
-    jitter = max((j for j in jitters if j is not None), default=None)
-    return TermModel(model, kept, nonnegative, constant, jitter)
+        model = SingleTaskGP(train_X, train_Y, input_transform=Normalize(d=X.shape[1], bounds=B),
+                             outcome_transform=Standardize(m=len(kept)))
+        model.bounds = B  # where fit_mll_with_jitter checks the fitted posterior
+        jitter = fit_mll_with_jitter(model, f"composite SingleTaskGP of the terms {kept.tolist()}")
+    return TermModel(model.eval(), kept, nonnegative, constant, jitter)
 
 
 def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndarray, mc_samples: int = 256,

@@ -4,6 +4,11 @@ import warnings
 import numpy as np
 import pytest
 import torch
+from botorch.fit import fit_gpytorch_mll
+from botorch.models import SingleTaskGP
+from botorch.models.transforms.input import Normalize
+from botorch.models.transforms.outcome import Standardize
+from gpytorch.mlls import ExactMarginalLogLikelihood
 from scipy.stats import spearmanr
 
 from stormbo.envs import Theta
@@ -38,7 +43,19 @@ def test_the_term_gps_reproduce_the_data_and_leave_constant_terms_out():
     y = T.sum(1)
     fitted = fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0)
     assert fitted.kept.tolist() == [0, 1] and fitted.constant == 1.0  # the offset is constant: not modelled
-    assert len(fitted.model.models) == 2
+    assert fitted.model.num_outputs == 2
+    # the joint fit reaches each term's own optimum: BoTorch's MAP fit of a GP of that term alone
+    mll = ExactMarginalLogLikelihood(fitted.model.likelihood, fitted.model).train()
+    with torch.no_grad():
+        joint = mll(fitted.model(*fitted.model.train_inputs), fitted.model.train_targets)  # one per term
+    for k in range(2):
+        alone = SingleTaskGP(torch.as_tensor(X), bilog(torch.as_tensor(T[:, k:k + 1])),
+                             input_transform=Normalize(d=2), outcome_transform=Standardize(m=1))
+        alone_mll = fit_gpytorch_mll(ExactMarginalLogLikelihood(alone.likelihood, alone)).train()
+        with torch.no_grad():
+            best = alone_mll(alone(*alone.train_inputs), alone.train_targets)
+        assert float(joint[k]) >= float(best) - 2e-3  # as high as the term's own MAP fit (or higher)
+    fitted.model.eval()
     with torch.no_grad():  # the sum of the posterior means at the data: back to each evaluation's value
         mean = fitted.model.posterior(torch.as_tensor(X)).mean.unsqueeze(0)
         value = fitted.objective()(mean).squeeze(0)
