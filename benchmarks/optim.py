@@ -5,7 +5,8 @@
 At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 ``BayesianOptimization.propose`` (model fit, then ``optimize_acqf`` of LogEI with its default
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
-with one gamma simulation (``stormbo.envs.simulation.run``, in this process), and grey-box
+with one gamma simulation (``stormbo.envs.simulation.run``, in this process), on one torch
+thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
 (``composite=True``) BO against the scalar GP on the logs of ``results/ab``. Target: at
 most 1.5 s per iteration at d = 11. Data: uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
@@ -28,7 +29,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads (default 1, as the CLI and the harness's workers fit)")
     args = parser.parse_args()
+    import torch
+
+    torch.set_num_threads(args.threads)
+    print(f"torch threads: {torch.get_num_threads()}")
     gamma = Gamma()
     data = {}
     for env, n in ((gamma, 80), (Epsilon(), 60)):

@@ -203,6 +203,26 @@ def jitter_context(value: float | None) -> Iterator[None]:
             yield
 
 
+@contextlib.contextmanager
+def torch_threads(n: int = 1) -> Iterator[None]:
+    r"""Run the block on ``n`` torch intra-op threads, restoring the caller's number after.
+
+    The batched multi-output GP of composite BO (:mod:`stormbo.optim.composite`) is 3-4x
+    slower per BO iteration on 2 threads than on 1 for its small matrices (gamma 2.2 s
+    against 0.71 s, epsilon 11.0 against 2.5 s, quiet 2-core machine, ``benchmarks/optim.py
+    --threads``); the CLI and the harness's workers already fit on one.
+    """
+    before = torch.get_num_threads()
+    if before == n:
+        yield
+        return
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def fit_mll_with_jitter(model: SingleTaskGP, name: str) -> float | None:
     r"""Maximize the exact marginal log likelihood of ``model``, retrying with jitter.
 

@@ -67,7 +67,7 @@ from torch.quasirandom import SobolEngine
 from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition,
                                  thompson_sampling)
 from stormbo.models import MODELS
-from stormbo.models.utils import jitter_context
+from stormbo.models.utils import jitter_context, torch_threads
 from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
 from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
 
@@ -276,15 +276,17 @@ class BayesianOptimization(Optimizer):
 
     def _propose_composite(self, X: np.ndarray, y: np.ndarray, terms: np.ndarray, q: int, seed: int,
                            bounds: torch.Tensor) -> np.ndarray:
-        """``q x d`` candidates of composite BO (a fresh Sobol batch if no term varies yet)."""
-        fitted = fit_terms(X, terms, self.bounds, seed)
-        if fitted.model is None:
-            unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
-            return from_unit(unit, self.bounds)
-        acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
-        with jitter_context(fitted.jitter):
-            candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
-                                                 raw_samples=self.raw_samples, seed=seed)
+        """``q x d`` candidates of composite BO (a fresh Sobol batch if no term varies yet), on
+        one torch thread (:func:`stormbo.models.utils.torch_threads`: 3-4x faster here)."""
+        with torch_threads(1):
+            fitted = fit_terms(X, terms, self.bounds, seed)
+            if fitted.model is None:
+                unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
+                return from_unit(unit, self.bounds)
+            acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
+            with jitter_context(fitted.jitter):
+                candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
+                                                     raw_samples=self.raw_samples, seed=seed)
         return candidates.numpy()
 
     def _no_repeats(self, candidates: np.ndarray, X: np.ndarray, seed: int) -> np.ndarray:

@@ -13,6 +13,7 @@ from linear_operator.settings import cholesky_jitter
 
 from stormbo.models import HomoscedasticGP, ModelFitError
 from stormbo.models.utils import (
+    torch_threads,
     MIN_LENGTHSCALE,
     JitteredPosterior,
     fit_mll_with_jitter,
@@ -166,3 +167,17 @@ def test_posterior_carries_the_fit_jitter_to_its_draws():
     gp.fit_jitter_ = 1e-4  # as after a fit that needed it
     post = gp.posterior(X[:3])
     assert isinstance(post, JitteredPosterior) and post.jitter == 1e-4
+
+
+def test_torch_threads_sets_them_inside_and_restores_the_callers_after_an_error_too():
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        with torch_threads(1):
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+        with pytest.raises(RuntimeError, match="inside"), torch_threads(1):
+            raise RuntimeError("inside")
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
