@@ -6,6 +6,7 @@ the work is the library's.
     stormbo simulate epsilon --policy equal-filling --params 0.5,...  [--plot out.png]
     stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
         [--n-init N] [--composite] [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule]
+    stormbo optimize uncertain-theta --optimizer risk-bo [--risk cvar] [--alpha 0.9] [--n-verify K] --out DIR
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
         [--workers K | --scheduler ADDR] --out DIR
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
@@ -84,6 +85,8 @@ def parser() -> argparse.ArgumentParser:
     optimize.add_argument("--risk", choices=["cvar", "var", "mean", "worst"], default=None,
                           help="risk-bo only: the risk measure over the storm ensemble (default cvar)")
     optimize.add_argument("--alpha", type=float, default=None, help="risk-bo only: the risk level in (0, 1) (default 0.9)")
+    optimize.add_argument("--n-verify", type=int, default=None, dest="n_verify",
+                          help="risk-bo only: the last simulations that verify the incumbent (default budget // 10)")
     optimize.add_argument("--out", required=True, help="directory for history.csv, result.json, convergence.png")
     optimize.add_argument("--resume", action="store_true",
                           help="continue the run found in --out (also to a larger --budget)")
@@ -211,10 +214,11 @@ def optimize_command(args: argparse.Namespace) -> int:
         if args.optimizer != "bo":
             raise ValueError(f"--composite applies to --optimizer bo only, not {args.optimizer}")
         options["composite"] = True
-    for key in ("risk", "alpha"):
+    for key in ("risk", "alpha", "n_verify"):
         if getattr(args, key) is not None:
             if args.optimizer != "risk-bo":
-                raise ValueError(f"--{key} applies to --optimizer risk-bo only, not {args.optimizer}")
+                flag = key.replace("_", "-")
+                raise ValueError(f"--{flag} applies to --optimizer risk-bo only, not {args.optimizer}")
             options[key] = getattr(args, key)
     with _make_env(args.scenario, args.policy, max_workers=args.workers) as env:
         optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume,

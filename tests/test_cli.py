@@ -260,6 +260,11 @@ def test_optimize_risk_bo_on_a_storm_ensemble(tmp_path, capsys):
     assert "lowest predicted cvar among the evaluated decisions): predicted cvar " + f"{result['risk']:.6g}" in out.stdout
     history = pd.read_csv(run / "history.csv")
     assert len(history) == 7 and history["storm"].between(0, 19).all()
+    verified = stormbo("optimize", "uncertain-theta", "--optimizer", "risk-bo", "--n-verify", "2", "--budget", "7",
+                       "--workers", "1", "--out", str(tmp_path / "verified"))
+    assert verified.returncode == 0 and "among the verified decisions" in verified.stdout, verified.stderr
+    last = pd.read_csv(tmp_path / "verified" / "history.csv")["x_0"]
+    assert set(last.iloc[5:]) <= set(last.iloc[:5])  # the last 2 simulate an evaluated decision again
     x = result["recommended_x"][0]
     assert x in set(history["x_0"])  # an evaluated decision
     assert main(["optimize", "uncertain-theta", "--optimizer", "bo", "--alpha", "0.9", "--out", str(tmp_path / "b")]) == 2
