@@ -175,9 +175,10 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}},
     "ts": {"acquisition": "ts"},
     "composite": {"composite": True},  # grey-box: one GP per term, qLogEI of their known sum (MAP priors)
+    "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # its joint fit capped at 150 steps
 }
 #: variants that need an objective made of terms (``term_names``); skipped on other problems.
-NEEDS_TERMS = {"composite"}
+NEEDS_TERMS = {"composite", "composite-cap150"}
 
 
 def has_terms(problem: str) -> bool:

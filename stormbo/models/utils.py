@@ -223,7 +223,7 @@ def torch_threads(n: int = 1) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def fit_mll_with_jitter(model: SingleTaskGP, name: str) -> float | None:
+def fit_mll_with_jitter(model: SingleTaskGP, name: str, max_steps: int | None = None) -> float | None:
     r"""Maximize the exact marginal log likelihood of ``model``, retrying with jitter.
 
     Each attempt is one L-BFGS-B run of BoTorch's ``fit_gpytorch_mll_scipy`` (the
@@ -241,6 +241,7 @@ def fit_mll_with_jitter(model: SingleTaskGP, name: str) -> float | None:
     Args:
         model: The model to fit in place; it needs a ``bounds`` attribute (``2 x d``).
         name: Name of the model for the error message.
+        max_steps: L-BFGS-B iterations of each attempt (None: scipy's default, to convergence).
 
     Returns:
         The jitter used by the successful attempt (``None``: GPyTorch's default).
@@ -257,7 +258,7 @@ def fit_mll_with_jitter(model: SingleTaskGP, name: str) -> float | None:
             try:
                 with jitter_context(jitter):
                     mll.train()
-                    fit_gpytorch_mll_scipy(mll)
+                    fit_gpytorch_mll_scipy(mll, options=None if max_steps is None else {"maxiter": max_steps})
                     # The fitted model must also factorize for prediction.
                     mll.eval()
                     with torch.no_grad():

@@ -154,6 +154,8 @@ class BayesianOptimization(Optimizer):
             and acquire on their known sum (qLogEI of ``-Bilog(sum)``; ``acquisition``
             ``logei``, ``qlogei`` or ``qlognei``, ``model="gp"``). Default False: one GP of
             the transformed performance. An objective without terms is refused.
+        composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
+            (default None: to convergence; ``docs/bo_ab.md`` measures a cap).
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -183,6 +185,7 @@ class BayesianOptimization(Optimizer):
         model_options: dict | None = None,
         deduplicate: bool = True,
         composite: bool = False,
+        composite_fit_steps: int | None = None,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, **kwargs)
@@ -212,6 +215,10 @@ class BayesianOptimization(Optimizer):
             self.model_options.setdefault("priors", "dim-scaled")
         self.deduplicate = bool(deduplicate)
         self.composite = bool(composite)
+        if composite_fit_steps is not None and (isinstance(composite_fit_steps, bool)
+                                                or not isinstance(composite_fit_steps, int) or composite_fit_steps < 1):
+            raise ValueError(f"composite_fit_steps must be a positive integer or None, got {composite_fit_steps!r}")
+        self.composite_fit_steps = composite_fit_steps
         if self.composite:
             names = tuple(getattr(objective, "term_names", None) or ())
             if not names or not callable(getattr(objective, "terms", None)):
@@ -228,7 +235,8 @@ class BayesianOptimization(Optimizer):
         return {**super().config(), "n_init": self.n_init, "model": self.model, "acquisition": self.acquisition,
                 "q": self.q, "transform": self.transform, "num_restarts": self.num_restarts,
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
-                "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {})}
+                "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
+                **({"composite_fit_steps": self.composite_fit_steps} if self.composite_fit_steps else {})}
 
     def _adopt(self, saved: dict) -> None:
         # a run extended to a larger budget keeps the initial design it started with
@@ -279,7 +287,7 @@ class BayesianOptimization(Optimizer):
         """``q x d`` candidates of composite BO (a fresh Sobol batch if no term varies yet), on
         one torch thread (:func:`stormbo.models.utils.torch_threads`: 3-4x faster here)."""
         with torch_threads(1):
-            fitted = fit_terms(X, terms, self.bounds, seed)
+            fitted = fit_terms(X, terms, self.bounds, seed, self.composite_fit_steps)
             if fitted.model is None:
                 unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
                 return from_unit(unit, self.bounds)

@@ -96,7 +96,7 @@ class TermModel:
         return GenericMCObjective(negated_bilog_sum)
 
 
-def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> TermModel:
+def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int, max_steps: int | None = None) -> TermModel:
     r"""One GP per term that varies over the data, fitted by MAP.
 
     Args:
@@ -104,6 +104,7 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> Te
         T: ``n x n_terms`` term values of each evaluation (finite).
         bounds: ``2 x d`` bounds of the decisions (``Normalize``).
         seed: Seed of torch's RNG during the fit (restored afterwards).
+        max_steps: L-BFGS-B steps of the joint fit (None: to convergence).
 
     Returns:
         The :class:`TermModel`.
@@ -132,7 +133,7 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int) -> Te
         model = SingleTaskGP(train_X, train_Y, input_transform=Normalize(d=X.shape[1], bounds=B),
                              outcome_transform=Standardize(m=len(kept)))
         model.bounds = B  # where fit_mll_with_jitter checks the fitted posterior
-        jitter = fit_mll_with_jitter(model, f"composite SingleTaskGP of the terms {kept.tolist()}")
+        jitter = fit_mll_with_jitter(model, f"composite SingleTaskGP of the terms {kept.tolist()}", max_steps)
     return TermModel(model.eval(), kept, nonnegative, constant, jitter)
 
 

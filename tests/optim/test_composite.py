@@ -109,3 +109,21 @@ def test_composite_is_part_of_the_run_and_refused_without_terms(branin, tmp_path
         BayesianOptimization(Parts(), budget=6, composite=True, model="mlhgp")
     assert BayesianOptimization(Parts(), budget=6, composite=True).config()["composite"] is True
     assert "composite" not in BayesianOptimization(Parts(), budget=6).config()  # old runs' run.json still match
+
+
+def test_the_joint_fit_can_be_capped_and_the_cap_is_part_of_the_run():
+    X = np.random.default_rng(0).random((12, 2))
+    T = Parts().terms(X)
+    bounds = np.array([[0.0, 0.0], [1.0, 1.0]])
+
+    def mll(fitted):
+        m = ExactMarginalLogLikelihood(fitted.model.likelihood, fitted.model).train()
+        with torch.no_grad():
+            return float(m(fitted.model(*fitted.model.train_inputs), fitted.model.train_targets).sum())
+
+    assert mll(fit_terms(X, T, bounds, seed=0, max_steps=2)) < mll(fit_terms(X, T, bounds, seed=0)) - 1e-3
+    assert BayesianOptimization(Parts(), budget=6, composite=True, composite_fit_steps=150).config()[
+        "composite_fit_steps"] == 150
+    assert "composite_fit_steps" not in BayesianOptimization(Parts(), budget=6, composite=True).config()
+    with pytest.raises(ValueError, match="composite_fit_steps must be a positive integer"):
+        BayesianOptimization(Parts(), budget=6, composite=True, composite_fit_steps=0)
