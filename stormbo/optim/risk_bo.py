@@ -390,7 +390,7 @@ class RiskAwareBO(Optimizer):
         it; the next decision in predicted risk when those run out. ``q x d`` and ``q``."""
         seed = self._seed(iteration)
         model = self.fit(X, y, seed)
-        evaluated, counts = np.unique(X[:, :self.d], axis=0, return_counts=True)
+        evaluated = np.unique(X[:, :self.d], axis=0)
         order = np.argsort(self.predicted_risk(model, evaluated, seed), kind="stable")
         decisions: list[np.ndarray] = []
         storms: list[int] = []
