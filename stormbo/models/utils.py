@@ -213,9 +213,6 @@ def torch_threads(n: int = 1) -> Iterator[None]:
     --threads``); the CLI and the harness's workers already fit on one.
     """
     before = torch.get_num_threads()
-    if before == n:
-        yield
-        return
     torch.set_num_threads(n)
     try:
         yield

@@ -347,10 +347,11 @@ class BayesianOptimization(Optimizer):
         iteration, seconds = 0, []
         while evaluations.remaining > 0:
             t0 = time.perf_counter()
-            X_next = evaluations.replayed(evaluations.batch(self.q))  # a resumed run's batches on disk
+            q = evaluations.batch(self.q)
+            X_next = evaluations.replayed(q)  # a resumed run's batches on disk
             if X_next is None:
                 terms = evaluations.terms if self.composite else None
-                X_next = self.propose(evaluations.X, evaluations.y, evaluations.batch(self.q), iteration, terms)
+                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms)
                 seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1

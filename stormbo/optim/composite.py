@@ -23,7 +23,9 @@ the improvement is measured on ``-Bilog(sum)``, the scalar that BoTorch maximize
   optimum: fitted one by one instead, the per-term MLLs agree to 3e-4, at 3.3x the time
   on gamma (10 varying terms, n = 25: 602 L-BFGS-B steps of one term against 159 joint
   ones, each costing about the same) and 2.8x on epsilon (6 terms, n = 29), measured
-  side by side. The acquisition's posterior is one batched computation, not ``m``.
+  side by side on one torch thread (on two the batched GP is the slower one, hence
+  ``BayesianOptimization`` runs it on one: :func:`stormbo.models.utils.torch_threads`).
+  The acquisition's posterior is one batched computation, not ``m``.
 - The acquisition is BoTorch's ``qLogExpectedImprovement`` (or ``qLogNoisyExpectedImprovement``)
   with a ``GenericMCObjective`` and ``best_f = max(-Bilog(y))`` over the evaluations.
 """
