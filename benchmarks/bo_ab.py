@@ -65,6 +65,21 @@ class SyntheticTerms(Synthetic):
         return self._terms(_array(X))
 
 
+class SyntheticConstrained(SyntheticTerms):
+    """A :class:`SyntheticTerms` some of whose terms are penalties for breaking a limit
+    (``constraint_names``), each with a continuous proxy (``constraints(X)``, ``n x c``,
+    ``> 0`` exactly where the penalty is), as an ``SWMMEnv`` with flooding penalties is."""
+
+    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray],
+                 terms: Callable[[np.ndarray], np.ndarray], term_names: tuple[str, ...],
+                 proxies: Callable[[np.ndarray], np.ndarray], constraint_names: tuple[str, ...]):
+        super().__init__(name, d, f, terms, term_names)
+        self._proxies, self.constraint_names = proxies, tuple(constraint_names)
+
+    def constraints(self, X: Any) -> np.ndarray:
+        return self._proxies(_array(X))
+
+
 def _array(X: Any) -> np.ndarray:
     return np.atleast_2d(np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64))
 
@@ -108,6 +123,36 @@ def basins_terms(X: np.ndarray) -> np.ndarray:
     return terms
 
 
+def _basins_flow(X: np.ndarray):
+    """Per basin of :func:`basins`: its release and the excess over its capacity (``n x 6``
+    each; the excess > 0 where the basin floods)."""
+    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
+    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
+    release, excess = np.zeros_like(X), np.zeros_like(X)
+    upstream = np.zeros(len(X))
+    for i in range(X.shape[1]):
+        inflow = load[i] + upstream
+        release[:, i] = np.minimum(3.0 * X[:, i], inflow)
+        excess[:, i] = inflow - release[:, i] - cap[i]
+        upstream = release[:, i]
+    return release, excess
+
+
+def basins_penalty_terms(X: np.ndarray) -> np.ndarray:
+    """:func:`basins` as ``n x 13`` terms: per basin its costs (exceedance, flooding per
+    unit, the water-left step), then per basin its flooded plateau (1e6: a penalty), then
+    the offset 1; the same sum."""
+    release, excess = _basins_flow(X)
+    flood = np.maximum(excess, 0.0)
+    costs = 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e3 * (X < 0.12)
+    return np.hstack([costs, 1e6 * (flood > 0), np.ones((len(X), 1))])
+
+
+def basins_proxies(X: np.ndarray) -> np.ndarray:
+    """The plateaus' proxies: each basin's storage over its capacity (``n x 6``)."""
+    return _basins_flow(X)[1]
+
+
 _SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
 
 
@@ -136,12 +181,35 @@ def levy_heavy(X: np.ndarray) -> np.ndarray:
     return 10.0 ** (levy / 10.0) + 1e9 * (X[:, :3].sum(1) > 2.1)
 
 
-SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (levy_heavy, 8)}
+def ackley_terms(X: np.ndarray) -> np.ndarray:
+    """:func:`ackley_plateau` as ``n x 2`` terms: the Ackley part, then the plateau."""
+    depth = np.maximum(0.7 - X[:, 0] - X[:, 1], 0.0)
+    return np.stack([ackley_plateau(X) - (depth > 0) * (1e5 + 1e5 * depth), (depth > 0) * (1e5 + 1e5 * depth)], 1)
+
+
+def levy_terms(X: np.ndarray) -> np.ndarray:
+    """:func:`levy_heavy` as ``n x 2`` terms: the Levy part, then the 1e9 plateau."""
+    plateau = 1e9 * (X[:, :3].sum(1) > 2.1)
+    return np.stack([levy_heavy(X) - plateau, plateau], 1)
+
+
+SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (levy_heavy, 8),
+             "basins6c": (basins, 6), "ackley5c": (ackley_plateau, 5), "levy8c": (levy_heavy, 8)}
 #: synthetic problem -> (its terms, their names): those that are a known sum of terms.
 SYNTHETIC_TERMS = {"basins6": (basins_terms, tuple(f"basin {i + 1}" for i in range(6)) + ("offset",))}
+#: synthetic problem -> (terms, names, proxies, constraint names): the same functions, their
+#: penalty plateaus as constraint terms (for BO's ``constraints``).
+SYNTHETIC_CONSTRAINED = {
+    "basins6c": (basins_penalty_terms, tuple(f"basin {i + 1}" for i in range(6))
+                 + tuple(f"flooded {i + 1}" for i in range(6)) + ("offset",),
+                 basins_proxies, tuple(f"flooded {i + 1}" for i in range(6))),
+    "ackley5c": (ackley_terms, ("ackley", "plateau"), lambda X: (0.7 - X[:, 0] - X[:, 1])[:, None], ("plateau",)),
+    "levy8c": (levy_terms, ("levy", "plateau"), lambda X: (X[:, :3].sum(1) - 2.1)[:, None], ("plateau",)),
+}
 
 #: problem -> budget.
 PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30,
+            "basins6c": 30, "ackley5c": 30, "levy8c": 30,  # the constrained suite: --problems ...
             "epsilon": 30}  # epsilon (d = 11, ~7 s a simulation) only when named: --problems epsilon
 DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
 
@@ -149,6 +217,8 @@ DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
 def make_problem(name: str) -> Any:
     if name in SYNTHETIC:
         f, d = SYNTHETIC[name]
+        if name in SYNTHETIC_CONSTRAINED:
+            return SyntheticConstrained(name, d, f, *SYNTHETIC_CONSTRAINED[name])
         if name in SYNTHETIC_TERMS:
             return SyntheticTerms(name, d, f, *SYNTHETIC_TERMS[name])
         return Synthetic(name, d, f)
@@ -176,15 +246,32 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "ts": {"acquisition": "ts"},
     "composite": {"composite": True},  # grey-box: one GP per term, qLogEI of their known sum (MAP priors)
     "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # its joint fit capped at 150 steps
+    # penalties as constraints: the constraint terms' proxies modelled, constrained qLogEI of the rest
+    "constrained": {"composite": True, "constraints": True},
+    "constrained-cap150": {"composite": True, "constraints": True, "composite_fit_steps": 150},
 }
 #: variants that need an objective made of terms (``term_names``); skipped on other problems.
-NEEDS_TERMS = {"composite", "composite-cap150"}
+NEEDS_TERMS = {"composite", "composite-cap150", "constrained", "constrained-cap150"}
+#: variants that need constraint terms (``constraint_names``); skipped on other problems.
+NEEDS_CONSTRAINTS = {"constrained", "constrained-cap150"}
+#: the scenarios with constraint terms (pure penalties: pystorms' flooding penalties).
+CONSTRAINED_SCENARIOS = {"theta", "epsilon"}
 
 
 def has_terms(problem: str) -> bool:
     """Whether the problem is a known sum of terms: every SWMM scenario, and the synthetic
-    problems of :data:`SYNTHETIC_TERMS`."""
-    return problem not in SYNTHETIC or problem in SYNTHETIC_TERMS
+    problems of :data:`SYNTHETIC_TERMS` and :data:`SYNTHETIC_CONSTRAINED`."""
+    return problem not in SYNTHETIC or problem in SYNTHETIC_TERMS or problem in SYNTHETIC_CONSTRAINED
+
+
+def has_constraints(problem: str) -> bool:
+    """Whether the problem has constraint terms (theta, epsilon, the constrained synthetics)."""
+    return problem in CONSTRAINED_SCENARIOS or problem in SYNTHETIC_CONSTRAINED
+
+
+def applies(variant: str, problem: str) -> bool:
+    return (variant not in NEEDS_TERMS or has_terms(problem)) and (
+        variant not in NEEDS_CONSTRAINTS or has_constraints(problem))
 
 
 def options(variant: str, problem: Any) -> dict:
@@ -331,11 +418,11 @@ def main() -> None:
     out = Path(args.out)
     for v in variants:
         for p in problems:
-            if v in NEEDS_TERMS and not has_terms(p):
-                print(f"skipping {v} on {p}: the problem is not a known sum of terms (no term_names)", flush=True)
+            if not applies(v, p):
+                print(f"skipping {v} on {p}: the problem has no terms or no constraint terms", flush=True)
     # seeds outermost: whatever is finished when the run is stopped is paired across variants
     tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in seeds for p in problems for v in variants
-             if best_of(run_dir(out, p, v, s)) is None and (v not in NEEDS_TERMS or has_terms(p))]
+             if best_of(run_dir(out, p, v, s)) is None and applies(v, p)]
     if tasks and not args.table_only:
         print(f"{len(tasks)} runs to do", flush=True)
         t0 = time.perf_counter()

@@ -49,8 +49,10 @@ _RESULT = {
     ("node", "inflow"): shared_enum.NodeResult.TOTAL_INFLOW.value,
     ("node", "volume"): shared_enum.NodeResult.VOLUME.value,
 }
+#: A node's statistics over the run so far (SWMM's ``node_get_stats``), and the depth at which it overflows.
+_NODE_STATS = {"peak_depth": "maxDepth", "flood_volume": "volFlooded"}
 QUANTITIES = {kind: sorted(q for k, q in _RESULT if k == kind) for kind in ("link", "node")}
-QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant"])
+QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant", "flood_depth", *_NODE_STATS])
 QUANTITIES["system"] = ["clock"]  # seconds since the start (objectives.CLOCK), read only if asked
 #: The keys of ``Result.continuity``: SWMM's three continuity errors, in ``swmm_get_mass_balance``'s order.
 CONTINUITY = ("runoff", "flow routing", "quality")
@@ -134,6 +136,8 @@ class Result:
         terms: ``n_terms`` float64 array, the value of each term of the objective (in the
             order of ``objective.terms``, named by ``objective.term_names``) from the same
             run; ``value`` is their sum (``Objective.total``). None without an objective.
+        constraints: ``n_constraints`` float64 array, the proxy of each constraint term
+            (``objective.constraint_names``; ``<= 0``: its penalty is 0) from the same run.
     """
 
     value: float | None
@@ -144,6 +148,7 @@ class Result:
     continuity: dict = field(default_factory=dict)
     warnings: list | None = None
     terms: np.ndarray | None = None
+    constraints: np.ndarray | None = None
 
     @property
     def flow_routing_error(self) -> float:
@@ -161,22 +166,24 @@ def run(task: Task) -> Result:
     t0 = time.perf_counter()
     objective = task.objective
     step_reads = list(objective.readings) if objective is not None else []
-    final_reads = list(objective.final_readings) if objective is not None else []
+    final_reads = list(dict.fromkeys(objective.final_readings + objective.proxy_readings)) if objective is not None else []
     record = list(task.record)
     reads = list(dict.fromkeys(step_reads + record))
     with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
         series, final, steps, elapsed, start, continuity, warnings = _simulate(
             task, reads, final_reads, tmp, with_time=bool(record)
         )
-    value = terms = None
+    value = terms = constraints = None
     if objective is not None:
-        terms = objective.term_values({**series, **{r: np.array([v]) for r, v in final.items()}})
+        series_and_final = {**series, **{r: np.array([v]) for r, v in final.items()}}
+        terms = objective.term_values(series_and_final)
         value = objective.total(terms)  # objective.value of the same series, without reducing it twice
+        constraints = objective.constraint_values(series_and_final)
     out = {r: series[r] for r in record}
     if record:
         out.update({k: v for k, v in series.items() if isinstance(k, str)})  # a policy's "target LINK"
         out["elapsed"] = elapsed
-    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms)
+    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms, constraints)
 
 
 def resolve_inp(inp: str) -> str:
@@ -271,6 +278,14 @@ def _getter(reading: Reading):
         get = _swmm.node_get_pollutant
         quality = shared_enum.NodePollutant.QUALITY.value
         return lambda: get(node, quality)[k]
+    if reading.quantity in _NODE_STATS:
+        node, field = _index(_NODE, reading.id), _NODE_STATS[reading.quantity]
+        stats = _swmm.node_get_stats
+        return lambda: float(getattr(stats(node), field))
+    if reading.quantity == "flood_depth":
+        node, parameter = _index(_NODE, reading.id), _swmm.node_get_parameter
+        full, surcharge = shared_enum.NodeProperty.FULL_DEPTH.value, shared_enum.NodeProperty.SURCHARGE_DEPTH.value
+        return lambda: parameter(node, full) + parameter(node, surcharge)
     kind = _LINK if reading.kind == "link" else _NODE
     get = _swmm.link_get_result if reading.kind == "link" else _swmm.node_get_result
     index, code = _index(kind, reading.id), _RESULT[(reading.kind, reading.quantity)]

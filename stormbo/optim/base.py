@@ -30,7 +30,11 @@ each term of each evaluation recorded (``Evaluations.terms``, ``n x n_terms``, a
 ``term NAME`` column each in ``evaluations.csv``, read back on resume): an ``SWMMEnv``
 hands them over with each simulation's result (no extra simulation); a plain callable with
 ``term_names`` is asked ``objective.terms(X)`` after ``objective(X)``. A batch objective
-without ``values(..., result_callback=...)`` (e.g. a storm ensemble) records none.
+without ``values(..., result_callback=...)`` (e.g. a storm ensemble) records none. Its
+constraint terms (``constraint_names``: penalties such as "the node floods", a subset of
+the terms) also have their continuous proxies recorded (``Evaluations.constraints``,
+``n x n_constraints``, ``<= 0`` where the penalty is 0; ``constraint NAME`` columns): an
+``SWMMEnv``'s from each result, a plain callable's from ``objective.constraints(X)``.
 """
 
 from __future__ import annotations
@@ -86,6 +90,21 @@ class TermObjective(Objective, Protocol):
 
     def terms(self, X: Any) -> np.ndarray:
         r"""``n x n_terms`` term values of ``X`` (``n x d``); each row sums to its value."""
+
+
+@runtime_checkable
+class ConstrainedObjective(TermObjective, Protocol):
+    r"""A :class:`TermObjective` some of whose terms are penalties for breaking a limit.
+
+    Attributes:
+        constraint_names: The ``n_constraints`` names of those terms (among ``term_names``).
+    """
+
+    constraint_names: tuple[str, ...]
+
+    def constraints(self, X: Any) -> np.ndarray:
+        r"""``n x n_constraints`` continuous proxies of the limits at ``X`` (``n x d``):
+        ``<= 0`` exactly where the term is 0."""
 
 
 @dataclass
@@ -263,6 +282,10 @@ class Evaluations:
             objective made of terms (:class:`TermObjective`; ``nan`` for evaluations read
             back from a log older than the term columns), else ``n x 0``.
         term_names: The ``n_terms`` names of the columns of ``terms`` (empty without terms).
+        constraints: ``n x n_constraints`` array of the proxies of the constraint terms
+            (:class:`ConstrainedObjective`; ``nan`` for evaluations read back from a log
+            older than the constraint columns), else ``n x 0``.
+        constraint_names: Their ``n_constraints`` names (empty without).
         n_simulated: How many of them were computed by the objective in this process
             (the others were answered from disk by a resumed run).
         earlier_budgets: Budgets of the earlier runs that this one extends (ascending).
@@ -281,9 +304,13 @@ class Evaluations:
         has_terms = self.reports_continuity or (not callable(values) and callable(getattr(objective, "terms", None)))
         self.term_names: tuple[str, ...] = names if has_terms else ()
         self.terms = np.empty((0, len(self.term_names)))
+        self.constraint_names: tuple[str, ...] = (tuple(getattr(objective, "constraint_names", None) or ())
+                                                  if self.term_names else ())
+        self.constraints = np.empty((0, len(self.constraint_names)))
         self.out, self.name = out, name
         self.n_simulated = 0
-        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names)
+        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names,
+                                                          self.constraint_names)
         self.stored = {} if self.log is None else self.log.stored
         self.earlier_budgets: list[int] = [] if self.log is None else self.log.earlier_budgets
         self._best = math.inf
@@ -342,6 +369,7 @@ class Evaluations:
         first = self.n
         y, seconds, errors = np.full(len(X), np.nan), np.zeros(len(X)), np.full(len(X), np.nan)
         terms = np.full((len(X), len(self.term_names)), np.nan)
+        constraints = np.full((len(X), len(self.constraint_names)), np.nan)
         todo = []
         for i, x in enumerate(X):
             stored = self.stored.get(first + i)
@@ -354,10 +382,11 @@ class Evaluations:
                     f"proposes x={x.tolist()}: the run's settings or software changed"
                 )
             y[i], seconds[i], errors[i] = stored[1], stored[2], stored[3]
-            terms[i] = stored[4]
+            terms[i], constraints[i] = stored[4], stored[5]
             self._progress(y[i])
 
-        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None) -> None:
+        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None,
+                 proxies: Any = None) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
@@ -365,8 +394,10 @@ class Evaluations:
             y[i], seconds[i], errors[i] = value, secs, error
             if row is not None:
                 terms[i] = np.asarray(row, dtype=np.float64).reshape(-1)
+            if proxies is not None:
+                constraints[i] = np.asarray(proxies, dtype=np.float64).reshape(-1)
             if self.log is not None:
-                self.log.append(first + i, X[i], value, secs, error, terms[i])
+                self.log.append(first + i, X[i], value, secs, error, terms[i], constraints[i])
             self._progress(value)
 
         if todo:
@@ -385,6 +416,7 @@ class Evaluations:
         self.seconds.extend(seconds.tolist())
         self.continuity_errors.extend(errors.tolist())
         self.terms = np.vstack([self.terms, terms])
+        self.constraints = np.vstack([self.constraints, constraints])
         return y
 
     def _check_bounds(self, X: np.ndarray) -> None:
@@ -409,7 +441,8 @@ class Evaluations:
             def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: continuity, terms
                 reported.add(j)
                 row = getattr(result, "terms", None) if self.term_names else None
-                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row)
+                proxies = getattr(result, "constraints", None) if self.constraint_names else None
+                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row, proxies)
 
             if self.reports_continuity:
                 values = self.objective.values(X, result_callback=report_result)
@@ -428,14 +461,20 @@ class Evaluations:
         if values.shape not in ((len(X), 1), (len(X),)):
             raise ValueError(f"the objective returned shape {values.shape} for {len(X)} decisions; expected n x 1")
         secs = (time.perf_counter() - t0) / len(X)
-        rows = [None] * len(X)
-        if self.term_names:  # a plain callable that also computes its terms
-            rows = np.asarray(self.objective.terms(X), dtype=np.float64)
-            if rows.shape != (len(X), len(self.term_names)):
-                raise ValueError(f"the objective's terms have shape {rows.shape} for {len(X)} decisions; "
-                                 f"expected n x n_terms = {len(X)} x {len(self.term_names)}")
+        rows, proxies = [None] * len(X), [None] * len(X)
+        if self.term_names:  # a plain callable that also computes its terms (and proxies)
+            rows = self._plain("terms", X, self.term_names)
+        if self.constraint_names:
+            proxies = self._plain("constraints", X, self.constraint_names)
         for j, value in enumerate(values.reshape(-1)):
-            done(j, float(value), secs, math.nan, rows[j])
+            done(j, float(value), secs, math.nan, rows[j], proxies[j])
+
+    def _plain(self, method: str, X: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+        rows = np.asarray(getattr(self.objective, method)(X), dtype=np.float64)
+        if rows.shape != (len(X), len(names)):
+            raise ValueError(f"the objective's {method} have shape {rows.shape} for {len(X)} decisions; "
+                             f"expected n x {len(names)}")
+        return rows
 
     def _progress(self, value: float) -> None:
         self._best = min(self._best, float(value))

@@ -156,6 +156,11 @@ class BayesianOptimization(Optimizer):
             the transformed performance. An objective without terms is refused.
         composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
             (default None: to convergence; ``docs/bo_ab.md`` measures a cap).
+        constraints: Composite BO with its penalties as constraints
+            (:mod:`stormbo.optim.composite`): the objective's constraint terms
+            (``objective.constraint_names``, e.g. epsilon's "node floods": 1e9 a step) are
+            left out of the sum and modelled by their continuous proxies, and the
+            acquisition is the constrained qLogEI of the other terms. Default False.
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -186,6 +191,7 @@ class BayesianOptimization(Optimizer):
         deduplicate: bool = True,
         composite: bool = False,
         composite_fit_steps: int | None = None,
+        constraints: bool = False,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, **kwargs)
@@ -219,6 +225,12 @@ class BayesianOptimization(Optimizer):
                                                 or not isinstance(composite_fit_steps, int) or composite_fit_steps < 1):
             raise ValueError(f"composite_fit_steps must be a positive integer or None, got {composite_fit_steps!r}")
         self.composite_fit_steps = composite_fit_steps
+        self.constraints = bool(constraints)
+        if self.constraints and not (self.composite and getattr(objective, "constraint_names", None)):
+            name = getattr(objective, "name", objective)
+            raise ValueError(f"constraints=True is composite BO with the penalties as constraints: it needs "
+                             f"composite=True and an objective with constraint terms (constraint_names), "
+                             f"but {name!r} has " + ("none" if self.composite else "composite=False"))
         if self.composite:
             names = tuple(getattr(objective, "term_names", None) or ())
             if not names or not callable(getattr(objective, "terms", None)):
@@ -236,7 +248,8 @@ class BayesianOptimization(Optimizer):
                 "q": self.q, "transform": self.transform, "num_restarts": self.num_restarts,
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
-                **({"composite_fit_steps": self.composite_fit_steps} if self.composite_fit_steps else {})}
+                **({"composite_fit_steps": self.composite_fit_steps} if self.composite_fit_steps else {}),
+                **({"constraints": True} if self.constraints else {})}
 
     def _adopt(self, saved: dict) -> None:
         # a run extended to a larger budget keeps the initial design it started with
@@ -259,17 +272,21 @@ class BayesianOptimization(Optimizer):
         return model, train_X, train_Y
 
     def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int,
-                terms: np.ndarray | None = None) -> np.ndarray:
+                terms: np.ndarray | None = None, constraints: np.ndarray | None = None) -> np.ndarray:
         r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``; for
-        ``composite``, ``terms``: their ``n x n_terms`` term values)."""
+        ``composite``, ``terms``: their ``n x n_terms`` term values; for ``constraints``,
+        ``constraints``: their ``n x n_constraints`` proxies)."""
         X, y = np.array(X, dtype=np.float64), np.array(y, dtype=np.float64)  # copies: pandas' may be read-only
         terms = None if terms is None else np.array(terms, dtype=np.float64)
+        if self.constraints and constraints is None:
+            raise ValueError("constrained BO proposes from the proxies of the evaluations: pass constraints")
         seed = self._seed(iteration)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
         if self.composite:
             if terms is None:
                 raise ValueError("composite BO proposes from the terms of the evaluations: pass terms (n x n_terms)")
-            candidates = self._propose_composite(X, y, terms, q, seed, bounds)
+            candidates = self._propose_composite(X, y, terms, q, seed, bounds,
+                                                 None if constraints is None else np.array(constraints, dtype=np.float64))
             return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
         model, train_X, train_Y = self.fit(X, y, seed)
         if self.acquisition == "ts":
@@ -283,15 +300,21 @@ class BayesianOptimization(Optimizer):
         return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
 
     def _propose_composite(self, X: np.ndarray, y: np.ndarray, terms: np.ndarray, q: int, seed: int,
-                           bounds: torch.Tensor) -> np.ndarray:
-        """``q x d`` candidates of composite BO (a fresh Sobol batch if no term varies yet), on
-        one torch thread (:func:`stormbo.models.utils.torch_threads`: 3-4x faster here)."""
+                           bounds: torch.Tensor, constraints: np.ndarray | None = None) -> np.ndarray:
+        """``q x d`` candidates of composite BO (a fresh Sobol batch if no term of the sum
+        varies yet), on one torch thread (:func:`stormbo.models.utils.torch_threads`: 3-4x
+        faster here)."""
+        constrained = ()
+        if self.constraints:
+            names = self.objective.term_names
+            constrained = [names.index(n) for n in self.objective.constraint_names]
         with torch_threads(1):
-            fitted = fit_terms(X, terms, self.bounds, seed, self.composite_fit_steps)
-            if fitted.model is None:
+            fitted = fit_terms(X, terms, self.bounds, seed, self.composite_fit_steps, constraints, constrained)
+            if fitted.model is None or not len(fitted.kept):
                 unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
                 return from_unit(unit, self.bounds)
-            acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
+            acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed,
+                                        T=terms, C=constraints)
             with jitter_context(fitted.jitter):
                 candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
                                                      raw_samples=self.raw_samples, seed=seed)
@@ -341,6 +364,9 @@ class BayesianOptimization(Optimizer):
         if self.composite and not evaluations.term_names:
             raise ValueError(f"composite BO needs the terms of each evaluation, which {self.objective!r} does not "
                              "report (an SWMMEnv reports them through values(..., result_callback=...))")
+        if self.constraints and not evaluations.constraint_names:
+            raise ValueError(f"constrained BO needs the constraint proxies of each evaluation, which "
+                             f"{self.objective!r} does not report")
         n_sobol = min(max(self.n_init - evaluations.n, 0), evaluations.remaining)  # after initial_X, if any
         if n_sobol:
             evaluations.evaluate(self.initial_design(n_sobol))
@@ -351,7 +377,8 @@ class BayesianOptimization(Optimizer):
             X_next = evaluations.replayed(q)  # a resumed run's batches on disk
             if X_next is None:
                 terms = evaluations.terms if self.composite else None
-                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms)
+                proxies = evaluations.constraints if self.constraints else None
+                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms, proxies)
                 seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1

@@ -378,7 +378,8 @@ def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resu
         assert np.array_equal(ev.terms, theta.terms(ev.X))
         log = pd.read_csv(tmp_path / "run" / "evaluations.csv")
         assert list(log.columns) == (["evaluation", "y", "seconds", "x_0", "x_1"]
-                                     + [f"term {n}" for n in theta.term_names] + ["continuity_error"])
+                                     + [f"term {n}" for n in theta.term_names]
+                                     + [f"constraint {n}" for n in theta.constraint_names] + ["continuity_error"])
         log = log.sort_values("evaluation")  # written in completion order
         assert np.array_equal(log[[f"term {n}" for n in theta.term_names]].to_numpy(), ev.terms)
         longer = RandomSearch(theta, budget=4, seed=1, out=tmp_path / "run", resume=True, progress=False)
@@ -390,7 +391,8 @@ def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resu
         old = tmp_path / "old"
         RandomSearch(theta, budget=2, seed=1, out=old, progress=False).run()
         frame = pd.read_csv(old / "evaluations.csv")
-        frame.drop(columns=[f"term {n}" for n in theta.term_names]).to_csv(old / "evaluations.csv", index=False)
+        frame.drop(columns=[f"term {n}" for n in theta.term_names]
+                   + [f"constraint {n}" for n in theta.constraint_names]).to_csv(old / "evaluations.csv", index=False)
         assert len(read_log(old / "evaluations.csv", 2)) == 2
         resumed = RandomSearch(theta, budget=3, seed=1, out=old, resume=True, progress=False)
         resumed.run()
