@@ -33,7 +33,9 @@ Penalties as constraints (``constraints`` of :func:`fit_terms`): a term that is 
 penalty for breaking a limit (``Objective.constraint_terms``: "node 004 floods", 1e9 a step
 on epsilon) is left out of the sum and modelled instead through its continuous proxy
 (``<= 0``: the limit is kept; the fill of the node, then its flooded volume), one more
-output of the same batched GP (raw, ``Standardize``). The acquisition is then BoTorch's
+output of the same batched GP (on ``Bilog`` too, which keeps its sign: a flooded node's
+``log(1 + volume)`` of 10-18 on epsilon would otherwise dwarf the fills of -1 to 0 of the
+nodes that kept it, and place the modelled limit next to them). The acquisition is then BoTorch's
 constrained qLogEI (Ament et al. 2023: the improvement of the sum of the other terms,
 weighted by the fat-tailed smoothed probability that every proxy is ``<= 0``), with
 ``best_f`` the best such sum among the evaluations that kept every limit (the worst
@@ -82,7 +84,8 @@ class TermModel:
 
     Attributes:
         model: A ``SingleTaskGP`` of ``m + c`` outputs, one per modelled term, fitted to
-            ``Bilog(term)``, then one per modelled constraint proxy (its posterior is over
+            ``Bilog(term)``, then one per modelled constraint proxy (``Bilog(proxy)``, of the
+            same sign; its posterior is over
             ``... x q x (m + c)``); None when nothing varies over the data.
         kept: ``m`` indices (into the ``n_terms`` columns) of the modelled terms.
         nonnegative: ``m`` booleans: the term was never negative in the data (its samples
@@ -165,7 +168,7 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int, max_s
     if not len(kept) + len(proxies):
         return TermModel(None, kept, nonnegative, constant, None, proxies, in_sum)
     train_X = torch.tensor(X)  # copies (torch.tensor): X may be a read-only view of a pandas frame
-    train_Y = torch.cat([bilog(torch.tensor(T[:, kept])), torch.tensor(C[:, proxies])], dim=-1)
+    train_Y = bilog(torch.tensor(np.hstack([T[:, kept], C[:, proxies]])))
     B = torch.as_tensor(bounds, dtype=torch.double)
     with manual_seed(seed):
         model = SingleTaskGP(train_X, train_Y, input_transform=Normalize(d=X.shape[1], bounds=B),

@@ -157,7 +157,7 @@ def test_penalties_as_constraints_leave_the_penalty_out_of_the_sum_and_model_its
     assert fitted.model.num_outputs == 3 and fitted.in_sum.tolist() == [True, True, False, True]
     with torch.no_grad():
         mean = fitted.model.posterior(torch.as_tensor(X)).mean  # n x 3
-    np.testing.assert_allclose(mean[:, 2].numpy(), C[:, 0], atol=0.02)  # the proxy is linear: fitted closely
+    np.testing.assert_allclose(mean[:, 2].numpy(), np.sign(C[:, 0]) * np.log1p(np.abs(C[:, 0])), atol=0.02)
     (wall,) = fitted.constraints()
     assert torch.equal(wall(mean), mean[..., 2])
     # the objective of the samples is the sum without the wall, whatever the wall's output says
