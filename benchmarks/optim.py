@@ -7,7 +7,8 @@ At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
 with one gamma simulation (``stormbo.envs.simulation.run``, in this process), on one torch
 thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
-(``composite=True``) BO against the scalar GP on the logs of ``results/ab``. Target: at
+(``composite=True``, capped, with constraints) BO against the scalar GP on the logs of
+``results/ab-joint``. Target: at
 most 1.5 s per iteration at d = 11. Data: uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
 """
@@ -65,31 +66,45 @@ def main():
 
 def composite_cost(repeats: int, sim: float) -> None:
     """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
-    at n = 30 on the evaluations (with their terms) of a composite A/B run of results/ab."""
+    at n = 30 on the evaluations (with their terms and constraint proxies) of an A/B run of
+    ``results/ab-joint`` (``benchmarks/bo_ab.py``): composite BO, its joint fit capped at 150
+    L-BFGS-B steps, and, where the scenario has constraint terms, with its penalties as
+    constraints (capped or not)."""
     import pandas as pd
 
     from stormbo.envs import make_env
 
     for name in ("gamma", "epsilon"):
-        log = ROOT / "results" / "ab" / name / "composite" / "seed-0" / "evaluations.csv"
-        if not (log.parent / "result.json").exists():
-            print(f"{name}: no finished composite run at {log.parent} (benchmarks/bo_ab.py makes it)")
+        runs = [ROOT / "results" / "ab-joint" / name / v / "seed-0" for v in ("constrained", "composite")]
+        found = [r for r in runs if (r / "result.json").exists()]
+        if not found:
+            print(f"{name}: no finished composite run under results/ab-joint/{name} (benchmarks/bo_ab.py makes it)")
             continue
-        frame = pd.read_csv(log).sort_values("evaluation").head(30)
+        frame = pd.read_csv(found[0] / "evaluations.csv").sort_values("evaluation").head(30)
         X, y = frame.filter(regex=r"^x_\d+$").to_numpy(dtype=float), frame["y"].to_numpy()
         terms = frame.filter(regex="^term ").to_numpy(dtype=float)
+        proxies = frame.filter(regex="^constraint ").to_numpy(dtype=float)
         with make_env(name, max_workers=0) as env:
-            variants = {"gp": BayesianOptimization(env, budget=31, seed=0),
-                        "composite": BayesianOptimization(env, budget=31, seed=0, composite=True)}
-            times = {k: [] for k in variants}
+            variants = {"gp": {}, "composite": {"composite": True},
+                        "composite, cap 150": {"composite": True, "composite_fit_steps": 150}}
+            if proxies.shape[1] and not np.isnan(proxies).any():
+                variants.update({"constrained": {"composite": True, "constraints": True},
+                                 "constrained, cap 150": {"composite": True, "constraints": True,
+                                                          "composite_fit_steps": 150}})
+            bos = {k: BayesianOptimization(env, budget=31, seed=0, **o) for k, o in variants.items()}
+            times = {k: [] for k in bos}
             for k in range(repeats):
-                for label, bo in variants.items():
+                for label, bo in bos.items():
                     t0 = time.perf_counter()
-                    bo.propose(X, y, q=1, iteration=k, terms=terms if label == "composite" else None)
+                    bo.propose(X, y, q=1, iteration=k, terms=terms if bo.composite else None,
+                               constraints=proxies if bo.constraints else None)
                     times[label].append(time.perf_counter() - t0)
         t = {k: float(np.median(v)) for k, v in times.items()}
-        print(f"{env.dim:>3} {'composite':<10}{t['composite']:>9.3f}{t['composite'] / sim:>13.2f}   "
-              f"({terms.shape[1]} terms; {t['composite'] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s, {name})")
+        for label in bos:
+            if label != "gp":
+                print(f"{env.dim:>3} {label:<21}{t[label]:>9.3f}{t[label] / sim:>13.2f}   "
+                      f"({t[label] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s; {terms.shape[1]} terms, "
+                      f"{proxies.shape[1]} proxies; {name})")
 
 
 if __name__ == "__main__":
