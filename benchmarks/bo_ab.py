@@ -237,12 +237,12 @@ def _centre_open(problem: Any) -> dict:
 
 #: variant -> options of BayesianOptimization, or a function of the problem returning them.
 VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
-    "base": {"model_options": {"priors": None}},  # BO's default until the A/B (now MAP)
-    "map": {"model_options": {"priors": "dim-scaled"}},
-    "power": {"transform": "power"},
-    "centre-open": _centre_open,
-    "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power"},
-    "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}},
+    "base": {"model_options": {"priors": None}, "composite": False},  # BO's default until the MAP A/B
+    "map": {"model_options": {"priors": "dim-scaled"}, "composite": False},  # the default until composite
+    "power": {"transform": "power", "composite": False},
+    "centre-open": lambda p: {**_centre_open(p), "composite": False},
+    "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power", "composite": False},
+    "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}, "composite": False},
     "ts": {"acquisition": "ts"},
     "composite": {"composite": True},  # grey-box: one GP per term, qLogEI of their known sum (MAP priors)
     "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # its joint fit capped at 150 steps

@@ -5,7 +5,7 @@ the work is the library's.
     stormbo simulate gamma|PROBLEM.toml --actions 0.34,1,0.21,0.2 [--plot out.png]
     stormbo simulate epsilon --policy equal-filling --params 0.5,...  [--plot out.png]
     stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
-        [--n-init N] [--composite] [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule]
+        [--n-init N] [--[no-]composite] [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule]
     stormbo optimize uncertain-theta --optimizer risk-bo [--risk cvar] [--alpha 0.9] [--n-verify K] --out DIR
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
         [--workers K | --scheduler ADDR] --out DIR
@@ -79,9 +79,10 @@ def parser() -> argparse.ArgumentParser:
     optimize.add_argument("--seed", type=int, default=0)
     optimize.add_argument("--n-init", type=int, default=None,
                           help="bo only: initial design points (default: bo's, fitted to the budget)")
-    optimize.add_argument("--composite", action="store_true",
+    optimize.add_argument("--composite", action=argparse.BooleanOptionalAction, default=None,
                           help="bo only: grey-box BO, one GP per term of the objective and the acquisition of "
-                               "their known sum (docs/bo_ab.md)")
+                               "their known sum (default: wherever the objective has terms; docs/bo_ab.md); "
+                               "--no-composite: one GP of the performance")
     optimize.add_argument("--risk", choices=["cvar", "var", "mean", "worst"], default=None,
                           help="risk-bo only: the risk measure over the storm ensemble (default cvar)")
     optimize.add_argument("--alpha", type=float, default=None, help="risk-bo only: the risk level in (0, 1) (default 0.9)")
@@ -210,10 +211,10 @@ def optimize_command(args: argparse.Namespace) -> int:
         if args.optimizer != "bo":
             raise ValueError(f"--n-init applies to --optimizer bo only, not {args.optimizer}")
         options["n_init"] = args.n_init
-    if args.composite:
+    if args.composite is not None:
         if args.optimizer != "bo":
-            raise ValueError(f"--composite applies to --optimizer bo only, not {args.optimizer}")
-        options["composite"] = True
+            raise ValueError(f"--[no-]composite applies to --optimizer bo only, not {args.optimizer}")
+        options["composite"] = args.composite
     for key in ("risk", "alpha", "n_verify"):
         if getattr(args, key) is not None:
             if args.optimizer != "risk-bo":

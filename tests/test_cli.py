@@ -110,11 +110,14 @@ def test_optimize_writes_its_files_resumes_and_extends(tmp_path, capsys, uncontr
 
 def test_composite_bo_from_the_command_line(tmp_path, capsys):
     assert main(["optimize", "theta", "--optimizer", "random", "--composite", "--out", str(tmp_path / "r")]) == 2
-    assert "--composite applies to --optimizer bo only" in capsys.readouterr().err
+    assert "--[no-]composite applies to --optimizer bo only" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()  # refused before any simulation
     out = tmp_path / "composite"
-    assert main(["optimize", "theta", "--composite", "--budget", "7", "--out", str(out)]) == 0
+    assert main(["optimize", "theta", "--budget", "7", "--out", str(out)]) == 0  # the default on a network
     assert json.loads((out / "run.json").read_text())["composite"] is True
+    scalar = tmp_path / "scalar"
+    assert main(["optimize", "theta", "--no-composite", "--budget", "6", "--out", str(scalar)]) == 0
+    assert "composite" not in json.loads((scalar / "run.json").read_text())
     log = pd.read_csv(out / "evaluations.csv")
     terms = log.filter(like="term ")
     assert terms.shape == (7, 3)  # theta's FlowExceedance and two Flooding terms, each simulation's

@@ -154,6 +154,22 @@ class OptimizationResult:
         }
 
 
+def _reports_results(objective: Any) -> bool:
+    """Whether ``objective.values`` hands each simulation's result (continuity errors, terms)
+    to a ``result_callback``, as an ``SWMMEnv`` does."""
+    values = getattr(objective, "values", None)
+    return callable(values) and "result_callback" in inspect.signature(values).parameters
+
+
+def reported_terms(objective: Any) -> tuple[str, ...]:
+    """The names of the terms each evaluation of ``objective`` reports (``()``: none): an
+    ``SWMMEnv``'s from each simulation's result, a plain callable's from its ``terms(X)``. A
+    storm ensemble's evaluations report none (whose storm's terms would they be?)."""
+    names = tuple(getattr(objective, "term_names", None) or ())
+    plain = not callable(getattr(objective, "values", None)) and callable(getattr(objective, "terms", None))
+    return names if _reports_results(objective) or plain else ()
+
+
 def _policy_of(objective: Any) -> dict:
     """A closed-loop env's policy and control step, as plain data (nothing for a static one,
     so static runs keep their run.json): two policies of one width are told apart."""
@@ -297,12 +313,8 @@ class Evaluations:
         d = bounds.shape[1]
         self.X, self.y, self.seconds = np.empty((0, d)), np.empty(0), []
         self.continuity_errors: list[float] = []  # SWMM's flow-routing error (%) per evaluation, NaN if unknown
-        values = getattr(objective, "values", None)
-        self.reports_continuity = callable(values) and "result_callback" in inspect.signature(values).parameters
-        names = tuple(getattr(objective, "term_names", None) or ())
-        # terms from each simulation's result, or from a plain callable that computes them
-        has_terms = self.reports_continuity or (not callable(values) and callable(getattr(objective, "terms", None)))
-        self.term_names: tuple[str, ...] = names if has_terms else ()
+        self.reports_continuity = _reports_results(objective)
+        self.term_names: tuple[str, ...] = reported_terms(objective)
         self.terms = np.empty((0, len(self.term_names)))
         self.constraint_names: tuple[str, ...] = (tuple(getattr(objective, "constraint_names", None) or ())
                                                   if self.term_names else ())

@@ -40,11 +40,12 @@ default GP (with its dimension-scaled lengthscale prior) does no better there (0
 objectives whose scale matters (the storm-ensemble experiment). Everything here maximizes
 ``-transform(y)``.
 
-Composite (grey-box) BO, ``composite=True``: for an objective that is a known sum of terms
-(an ``SWMMEnv``: ``term_names``; the evaluation path records each simulation's terms), one
-GP per term on ``Bilog`` of the term and the acquisition of their sum through an MC
-objective (:mod:`stormbo.optim.composite`; Astudillo & Frazier 2019). ``transform`` then
-plays no part: the sum is improved on ``-Bilog(y)``.
+Composite (grey-box) BO, the default wherever it applies: for an objective that is a known
+sum of terms (an ``SWMMEnv``: ``term_names``; the evaluation path records each simulation's
+terms), one GP per term on ``Bilog`` of the term and the acquisition of their sum through an
+MC objective (:mod:`stormbo.optim.composite`; Astudillo & Frazier 2019). ``transform`` then
+plays no part: the sum is improved on ``-Bilog(y)``. An objective without terms (a plain
+function, a storm ensemble) gets one GP of ``-transform(y)``, as does ``composite=False``.
 
 Determinism: every random step (Sobol design, model fits, MC samplers, raw samples of
 ``optimize_acqf``) is seeded from ``seed`` and the iteration number, so the same seed gives
@@ -68,7 +69,7 @@ from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisi
                                  thompson_sampling)
 from stormbo.models import MODELS
 from stormbo.models.utils import jitter_context, torch_threads
-from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
+from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit, reported_terms
 from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
 
 
@@ -150,10 +151,16 @@ class BayesianOptimization(Optimizer):
             prior-free fit, 22 wins of 30, Wilcoxon p = 0.0024; 31 wins, 13 losses on the
             five-problem suite); ``{"priors": None}`` is the prior-free maximum likelihood.
         composite: Grey-box BO (:mod:`stormbo.optim.composite`): model each term of the
-            objective (``objective.term_names``; an ``SWMMEnv`` has them) with its own GP
-            and acquire on their known sum (qLogEI of ``-Bilog(sum)``; ``acquisition``
-            ``logei``, ``qlogei`` or ``qlognei``, ``model="gp"``). Default False: one GP of
-            the transformed performance. An objective without terms is refused.
+            objective (``objective.term_names``; an ``SWMMEnv`` reports them with every
+            simulation) with its own GP and acquire on their known sum (qLogEI of
+            ``-Bilog(sum)``; ``acquisition`` ``logei``, ``qlogei`` or ``qlognei``,
+            ``model="gp"``). None (default): composite wherever it applies, i.e. the
+            evaluations report terms, ``model="gp"``, one of those acquisitions and a
+            deterministic objective (``deduplicate``); else one GP of the transformed
+            performance. Chosen by the A/B of ``docs/bo_ab.md`` (gamma, 30 seeds: median
+            best 135 against 354, every seed within 2x of the best known value, 25 wins of
+            30; the suite 19 / 8). False: always the scalar GP; True: composite or an error
+            (an objective without terms, another model or acquisition).
         composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
             (default None: to convergence; ``docs/bo_ab.md`` measures a cap).
         constraints: Composite BO with its penalties as constraints
@@ -189,7 +196,7 @@ class BayesianOptimization(Optimizer):
         mc_samples: int = 256,
         model_options: dict | None = None,
         deduplicate: bool = True,
-        composite: bool = False,
+        composite: bool | None = None,
         composite_fit_steps: int | None = None,
         constraints: bool = False,
         **kwargs: Any,
@@ -220,6 +227,9 @@ class BayesianOptimization(Optimizer):
         if model == "gp":
             self.model_options.setdefault("priors", "dim-scaled")
         self.deduplicate = bool(deduplicate)
+        if composite is None:  # wherever it applies
+            composite = (bool(reported_terms(objective)) and model == "gp" and acquisition in COMPOSITE_ACQUISITIONS
+                         and self.deduplicate)
         self.composite = bool(composite)
         if composite_fit_steps is not None and (isinstance(composite_fit_steps, bool)
                                                 or not isinstance(composite_fit_steps, int) or composite_fit_steps < 1):

@@ -109,7 +109,25 @@ def test_composite_is_part_of_the_run_and_refused_without_terms(branin, tmp_path
     with pytest.raises(ValueError, match="model='gp'"):
         BayesianOptimization(Parts(), budget=6, composite=True, model="mlhgp")
     assert BayesianOptimization(Parts(), budget=6, composite=True).config()["composite"] is True
-    assert "composite" not in BayesianOptimization(Parts(), budget=6).config()  # old runs' run.json still match
+    # composite=False: the scalar GP, whose run.json is that of the runs before composite existed
+    assert "composite" not in BayesianOptimization(Parts(), budget=6, composite=False).config()
+
+
+def test_composite_is_the_default_wherever_it_applies(branin):
+    from stormbo.envs import UncertainTheta
+
+    with Theta(max_workers=0) as theta:
+        assert BayesianOptimization(theta, budget=6).composite  # a network's terms
+        assert not BayesianOptimization(theta, budget=6, composite=False).composite
+        for options in ({"model": "mlhgp"}, {"acquisition": "ts"}, {"deduplicate": False}):
+            assert not BayesianOptimization(theta, budget=6, **options).composite, options
+    assert BayesianOptimization(Parts(), budget=6).composite  # a plain callable with terms(X)
+    assert not BayesianOptimization(branin, budget=6).composite  # no terms
+    with UncertainTheta(n_storms=3, max_workers=0) as ensemble:  # a storm ensemble reports none
+        assert not BayesianOptimization(ensemble, budget=6).composite
+    default = BayesianOptimization(Parts(), budget=8, seed=2, **FAST).run()
+    explicit = BayesianOptimization(Parts(), budget=8, seed=2, composite=True, **FAST).run()
+    assert same_history(default.history, explicit.history)
 
 
 def test_the_joint_fit_can_be_capped_and_the_cap_is_part_of_the_run():
