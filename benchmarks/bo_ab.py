@@ -244,10 +244,11 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power", "composite": False},
     "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}, "composite": False},
     "ts": {"acquisition": "ts"},
-    "composite": {"composite": True},  # grey-box: one GP per term, qLogEI of their known sum (MAP priors)
-    "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # its joint fit capped at 150 steps
+    # grey-box: one GP per term, qLogEI of their known sum (MAP priors), the joint fit to convergence
+    "composite": {"composite": True, "composite_fit_steps": None},
+    "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # capped at 150 steps: the default
     # penalties as constraints: the constraint terms' proxies modelled, constrained qLogEI of the rest
-    "constrained": {"composite": True, "constraints": True},
+    "constrained": {"composite": True, "constraints": True, "composite_fit_steps": None},
     "constrained-cap150": {"composite": True, "constraints": True, "composite_fit_steps": 150},
 }
 #: variants that need an objective made of terms (``term_names``); skipped on other problems.

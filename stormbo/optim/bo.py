@@ -162,7 +162,11 @@ class BayesianOptimization(Optimizer):
             30; the suite 19 / 8). False: always the scalar GP; True: composite or an error
             (an objective without terms, another model or acquisition).
         composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
-            (default None: to convergence; ``docs/bo_ab.md`` measures a cap).
+            (default 150; None: to convergence). Chosen by the A/B of ``docs/bo_ab.md``: it
+            keeps every term's MLL within 0.005 and, on one thread, takes 1.58 s an
+            iteration on epsilon (d = 11) against 2.63 s; its runs are level with the
+            uncapped fit's (gamma, 30 seeds: 28 ties, 2 losses, p = 0.18; epsilon, 10 seeds:
+            3 wins, 5 losses, 2 ties, p = 0.46, medians 677 and 678).
         constraints: Composite BO with its penalties as constraints
             (:mod:`stormbo.optim.composite`): the objective's constraint terms
             (``objective.constraint_names``, e.g. epsilon's "node floods": 1e9 a step) are
@@ -197,7 +201,7 @@ class BayesianOptimization(Optimizer):
         model_options: dict | None = None,
         deduplicate: bool = True,
         composite: bool | None = None,
-        composite_fit_steps: int | None = None,
+        composite_fit_steps: int | None = 150,
         constraints: bool = False,
         **kwargs: Any,
     ):
@@ -258,7 +262,8 @@ class BayesianOptimization(Optimizer):
                 "q": self.q, "transform": self.transform, "num_restarts": self.num_restarts,
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
-                **({"composite_fit_steps": self.composite_fit_steps} if self.composite_fit_steps else {}),
+                **({"composite_fit_steps": self.composite_fit_steps} if self.composite and self.composite_fit_steps
+                   else {}),
                 **({"constraints": True} if self.constraints else {})}
 
     def _adopt(self, saved: dict) -> None:

@@ -143,7 +143,10 @@ def test_the_joint_fit_can_be_capped_and_the_cap_is_part_of_the_run():
     assert mll(fit_terms(X, T, bounds, seed=0, max_steps=2)) < mll(fit_terms(X, T, bounds, seed=0)) - 1e-3
     assert BayesianOptimization(Parts(), budget=6, composite=True, composite_fit_steps=150).config()[
         "composite_fit_steps"] == 150
-    assert "composite_fit_steps" not in BayesianOptimization(Parts(), budget=6, composite=True).config()
+    assert BayesianOptimization(Parts(), budget=6).config()["composite_fit_steps"] == 150  # the default
+    assert "composite_fit_steps" not in BayesianOptimization(Parts(), budget=6, composite=True,
+                                                             composite_fit_steps=None).config()
+    assert "composite_fit_steps" not in BayesianOptimization(Parts(), budget=6, composite=False).config()
     with pytest.raises(ValueError, match="composite_fit_steps must be a positive integer"):
         BayesianOptimization(Parts(), budget=6, composite=True, composite_fit_steps=0)
 
@@ -198,7 +201,7 @@ def test_constrained_bo_is_part_of_the_run_resumes_and_refuses_what_has_no_const
     with pytest.raises(ValueError, match="constraint terms"):
         BayesianOptimization(Parts(), budget=6, composite=True, constraints=True)  # Parts' wall is a cost
     with pytest.raises(ValueError, match="composite=False"):
-        BayesianOptimization(Walled(), budget=6, constraints=True)
+        BayesianOptimization(Walled(), budget=6, composite=False, constraints=True)
     assert BayesianOptimization(Walled(), budget=6, composite=True, constraints=True).config()["constraints"] is True
     assert "constraints" not in BayesianOptimization(Walled(), budget=6, composite=True).config()
     full = BayesianOptimization(Walled(), budget=10, seed=2, composite=True, constraints=True, out=tmp_path / "a",
