@@ -97,7 +97,8 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
         progress: As ``compare``'s.
 
     Returns:
-        The summary (:data:`SUMMARY_COLUMNS`), also written to ``OUT/summary.csv``.
+        The summary of these experiments (:data:`SUMMARY_COLUMNS`), also written to
+        ``OUT/summary.csv``, which keeps the rows of the scenarios not run this time.
     """
     from stormbo.benchmark import compare
     from stormbo.benchmark.compare import _client  # one embedded cluster for all the pairs
@@ -126,5 +127,8 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
                 frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)[SUMMARY_COLUMNS]
     root.mkdir(parents=True, exist_ok=True)
-    summary.to_csv(root / "summary.csv", index=False)
+    path, ran = root / "summary.csv", {Path(str(s)).stem for s in experiments}
+    kept = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=SUMMARY_COLUMNS)
+    kept = kept[~kept["scenario"].isin(ran)]  # the rows of scenarios not run this time stay
+    (pd.concat([kept, summary], ignore_index=True) if len(kept) else summary).to_csv(path, index=False)
     return summary

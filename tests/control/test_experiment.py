@@ -55,8 +55,12 @@ def test_the_experiment_runs_resumes_and_extends(tmp_path, client):
     history = pd.read_csv(out / "theta" / "depth-rule" / "runs" / "random-0" / "history.csv")
     assert summary.iloc[3]["median"] == history["y"].min()
     assert history.filter(like="x_").shape[1] == 6  # depth-rule: 3 parameters a valve
+    other = pd.DataFrame([["gamma", "static", "bo", 30, 10, 136.7, 150.6, 38.1]], columns=SUMMARY_COLUMNS)
+    pd.concat([other, pd.read_csv(out / "summary.csv")]).to_csv(out / "summary.csv", index=False)
     again = run_experiment(out, experiments, optimizers=["random"], seeds=1, budgets=[1, 3], client=client,
                            progress=False)  # extends the runs to 3 simulations, the first 2 read back
+    on_disk = pd.read_csv(out / "summary.csv")  # another scenario's rows stay, theta's are replaced
+    assert on_disk.iloc[:1].equals(other) and on_disk.iloc[1:].reset_index(drop=True).equals(again)
     longer = pd.read_csv(out / "theta" / "depth-rule" / "runs" / "random-0" / "history.csv")
     assert len(longer) == 3 and longer.iloc[:2].drop(columns="seconds").equals(history.drop(columns="seconds"))
     assert again.loc[again["budget"] == 1, "median"].tolist() == summary.loc[summary["budget"] == 1, "median"].tolist()
