@@ -157,9 +157,10 @@ class BayesianOptimization(Optimizer):
             ``model="gp"``). None (default): composite wherever it applies, i.e. the
             evaluations report terms, ``model="gp"``, one of those acquisitions and a
             deterministic objective (``deduplicate``); else one GP of the transformed
-            performance. Chosen by the A/B of ``docs/bo_ab.md`` (gamma, 30 seeds: median
-            best 135 against 354, every seed within 2x of the best known value, 25 wins of
-            30; the suite 19 / 8). False: always the scalar GP; True: composite or an error
+            performance. Chosen by the A/B of ``docs/bo_ab.md`` against the scalar MAP GP
+            (gamma, 30 seeds: median best 136.7 against 354, 29 of 30 seeds within 2x of the
+            best known value, 25 wins of 30, p = 2.1e-5; epsilon, 10 seeds: median 677
+            against 4094, 7 wins; the suite 19 / 8). False: always the scalar GP; True: composite or an error
             (an objective without terms, another model or acquisition).
         composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
             (default 150; None: to convergence). Chosen by the A/B of ``docs/bo_ab.md``: it
@@ -300,8 +301,8 @@ class BayesianOptimization(Optimizer):
         if self.composite:
             if terms is None:
                 raise ValueError("composite BO proposes from the terms of the evaluations: pass terms (n x n_terms)")
-            candidates = self._propose_composite(X, y, terms, q, seed, bounds,
-                                                 None if constraints is None else np.array(constraints, dtype=np.float64))
+            proxies = None if constraints is None else np.array(constraints, dtype=np.float64)
+            candidates = self._propose_composite(X, y, terms, q, seed, bounds, proxies)
             return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
         model, train_X, train_Y = self.fit(X, y, seed)
         if self.acquisition == "ts":
