@@ -84,45 +84,6 @@ def _array(X: Any) -> np.ndarray:
     return np.atleast_2d(np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64))
 
 
-def basins(X: np.ndarray) -> np.ndarray:
-    """Six basins in series (d = 6), a caricature of gamma: basin i holds inflow ``load_i``
-    plus what basin i-1 releases; opening x_i releases up to ``3 x_i`` units. Release above
-    0.5 costs 100 per unit (a hinge, the flow exceedance); storage above capacity floods (1e4
-    per unit plus a plateau of 1e6 per flooded basin); an opening under 0.12 leaves water
-    (a 1e3 step). 6% of uniform decisions flood nothing; the best of 4e5 uniform draws is
-    54.5 (openings 0.16 - 0.25), the centre 521, the upper corner 1031."""
-    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
-    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
-    total = np.zeros(len(X))
-    upstream = np.zeros(len(X))
-    for i in range(X.shape[1]):
-        inflow = load[i] + upstream
-        release = np.minimum(3.0 * X[:, i], inflow)
-        flood = np.maximum(inflow - release - cap[i], 0.0)
-        total += 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
-        total += 1e3 * (X[:, i] < 0.12)
-        upstream = release
-    return total + 1.0
-
-
-def basins_terms(X: np.ndarray) -> np.ndarray:
-    """The terms of :func:`basins`, ``n x 7``: one per basin (its exceedance, flooding,
-    flooded plateau and water-left step, as gamma's three terms per basin) and the offset 1."""
-    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
-    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
-    terms = np.zeros((len(X), X.shape[1] + 1))
-    upstream = np.zeros(len(X))
-    for i in range(X.shape[1]):
-        inflow = load[i] + upstream
-        release = np.minimum(3.0 * X[:, i], inflow)
-        flood = np.maximum(inflow - release - cap[i], 0.0)
-        terms[:, i] = (100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
-                       + 1e3 * (X[:, i] < 0.12))
-        upstream = release
-    terms[:, -1] = 1.0
-    return terms
-
-
 def _basins_flow(X: np.ndarray):
     """Per basin of :func:`basins`: its release and the excess over its capacity (``n x 6``
     each; the excess > 0 where the basin floods)."""
@@ -136,6 +97,32 @@ def _basins_flow(X: np.ndarray):
         excess[:, i] = inflow - release[:, i] - cap[i]
         upstream = release[:, i]
     return release, excess
+
+
+def basins(X: np.ndarray) -> np.ndarray:
+    """Six basins in series (d = 6), a caricature of gamma: basin i holds inflow ``load_i``
+    plus what basin i-1 releases; opening x_i releases up to ``3 x_i`` units. Release above
+    0.5 costs 100 per unit (a hinge, the flow exceedance); storage above capacity floods (1e4
+    per unit plus a plateau of 1e6 per flooded basin); an opening under 0.12 leaves water
+    (a 1e3 step). 6% of uniform decisions flood nothing; the best of 4e5 uniform draws is
+    54.5 (openings 0.16 - 0.25), the centre 521, the upper corner 1031."""
+    release, excess = _basins_flow(X)
+    total = np.zeros(len(X))
+    for i in range(X.shape[1]):
+        flood = np.maximum(excess[:, i], 0.0)
+        total += 100.0 * np.maximum(release[:, i] - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
+        total += 1e3 * (X[:, i] < 0.12)
+    return total + 1.0
+
+
+def basins_terms(X: np.ndarray) -> np.ndarray:
+    """The terms of :func:`basins`, ``n x 7``: one per basin (its exceedance, flooding,
+    flooded plateau and water-left step, as gamma's three terms per basin) and the offset 1."""
+    release, excess = _basins_flow(X)
+    flood = np.maximum(excess, 0.0)
+    terms = np.ones((len(X), X.shape[1] + 1))  # the last column: the offset 1
+    terms[:, :-1] = 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0) + 1e3 * (X < 0.12)
+    return terms
 
 
 def basins_penalty_terms(X: np.ndarray) -> np.ndarray:
