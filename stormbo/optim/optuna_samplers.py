@@ -41,7 +41,19 @@ class OptunaSampler(Optimizer):
     def _optimize(self, evaluations: Evaluations) -> dict:
         import optuna
 
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        # Optuna logs each trial at INFO and, on importing its GP sampler without the optional
+        # greenlet, a warning that it falls back to its sequential L-BFGS-B (the same search,
+        # slower): neither is the user's to act on. The caller's verbosity is restored after.
+        verbosity = optuna.logging.get_verbosity()
+        optuna.logging.set_verbosity(optuna.logging.ERROR)
+        try:
+            return self._study(evaluations)
+        finally:
+            optuna.logging.set_verbosity(verbosity)
+
+    def _study(self, evaluations: Evaluations) -> dict:
+        import optuna
+
         study = optuna.create_study(direction="minimize", sampler=self.sampler())
         lower, upper = self.bounds
         space = {f"x_{j}": optuna.distributions.FloatDistribution(float(lower[j]), float(upper[j]))

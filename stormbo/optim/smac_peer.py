@@ -10,6 +10,7 @@ process's logging configuration alone (``logging_level=False``).
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from importlib.metadata import version
 
@@ -70,15 +71,38 @@ class SMAC(Optimizer):
         space.add([Float(f"x_{j}", (float(lower[j]), float(upper[j]))) for j in range(self.dim)])
         with tempfile.TemporaryDirectory(prefix="stormbo-smac-") as tmp:
             scenario = Scenario(space, deterministic=True, n_trials=self.budget, seed=self.seed, output_directory=tmp)
+            maximizer = BlackBoxFacade.get_acquisition_maximizer(scenario)
+            maximizer._local_search.__class__ = _start_points_in_order()  # see there: SMAC 2.4.1
             facade = BlackBoxFacade(
                 scenario, target_function=_told_not_called, overwrite=True, logging_level=False,
                 initial_design=BlackBoxFacade.get_initial_design(scenario, n_configs=self.n_init),
+                acquisition_maximizer=maximizer,
             )
             while evaluations.remaining > 0:
                 info = facade.ask()
                 (y,) = evaluations.evaluate([[info.config[f"x_{j}"] for j in range(self.dim)]])
                 facade.tell(info, TrialValue(cost=float(y)))
         return {"package": "smac", "version": version("smac"), "n_init": self.n_init}
+
+
+@functools.cache
+def _start_points_in_order() -> type:
+    from smac.acquisition.maximizer.local_search import LocalSearch
+
+    class StartPointsInOrder(LocalSearch):
+        r"""SMAC's local search with its start points in one order whatever the process.
+
+        SMAC 2.4.1 deduplicates the start points through a ``set`` of configurations, whose
+        hash is that of their ``repr`` (a string): their order, and with it which start point
+        draws which random seed, followed ``PYTHONHASHSEED``, so one seed gave a different
+        run in every process. The points are the same; here they are sorted by their values.
+        """
+
+        def _get_init_points_from_previous_configs(self, previous_configs, n_points, additional_start_points):
+            points = super()._get_init_points_from_previous_configs(previous_configs, n_points, additional_start_points)
+            return sorted(points, key=lambda config: tuple(config.get_array()))
+
+    return StartPointsInOrder
 
 
 def _told_not_called(config, seed: int = 0) -> float:  # pragma: no cover - ask/tell never calls it

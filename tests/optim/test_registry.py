@@ -1,3 +1,8 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from stormbo.optim import OPTIMIZERS, BayesianOptimization, GeneticAlgorithm, RandomSearch, make_optimizer
@@ -8,6 +13,7 @@ EXPECTED = {"bo": BayesianOptimization, "ga": GeneticAlgorithm, "ga-paper": Gene
 PAPER = ["bo", "ga", "ga-paper", "random", "tpe"]  # the comparison of docs/results.md
 
 
+ROOT = Path(__file__).resolve().parents[2]
 ENSEMBLE_ONLY = {"risk-bo"}  # needs an env with a storm ensemble (tests/optim/test_risk_bo.py)
 
 
@@ -45,3 +51,29 @@ def test_unknown_name_lists_the_known_ones(branin):
 def test_risk_bo_refuses_an_objective_without_storms(branin):
     with pytest.raises((TypeError, ValueError), match="storm"):
         make_optimizer("risk-bo", branin, 6, 3, progress=False)
+
+
+RUN_EVERY_OPTIMIZER = """
+import hashlib, sys
+from stormbo.optim import make_optimizer
+from tests.optim.peers import Bowl
+for name in sys.argv[1:]:
+    history = make_optimizer(name, Bowl(), 12, 0, progress=False).run().history
+    print(name, hashlib.sha256(history[["x_0", "x_1", "y"]].to_numpy().tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow  # two fresh processes running every optimizer (about 30 s each)
+def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr():
+    # Python salts the hash of strings per process (PYTHONHASHSEED): an optimizer that
+    # iterates over a set of strings, or of objects hashed by their repr, gives a different
+    # history in every process. SMAC 2.4.1 did (stormbo.optim.smac_peer); so did nothing else.
+    names = sorted(set(OPTIMIZERS) - ENSEMBLE_ONLY - {"ga-paper"})  # ga-paper: unit bounds only
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    procs = [subprocess.Popen([sys.executable, "-c", RUN_EVERY_OPTIMIZER, *names],
+                              env={**env, "PYTHONHASHSEED": str(salt)}, cwd=ROOT, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for salt in (0, 1)]
+    (out0, err0), (out1, err1) = (proc.communicate(timeout=600) for proc in procs)
+    assert [proc.returncode for proc in procs] == [0, 0], err0 + err1
+    assert err0 == err1 == ""  # a user sees no warning or log line of a third party
+    assert len(out0.splitlines()) == len(names) and out0 == out1
