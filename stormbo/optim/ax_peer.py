@@ -10,7 +10,8 @@ from __future__ import annotations
 import logging
 from importlib.metadata import version
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer
+from stormbo.optim.base import Objective, Optimizer
+from stormbo.optim.evaluations import Evaluations
 
 
 def _import_ax_quietly() -> None:

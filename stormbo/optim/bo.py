@@ -69,7 +69,8 @@ from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisi
                                  thompson_sampling)
 from stormbo.models import MODELS
 from stormbo.models.utils import jitter_context, torch_threads
-from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit, reported_terms
+from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.evaluations import Evaluations, reported_terms
 from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
 
 

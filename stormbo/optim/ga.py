@@ -50,7 +50,8 @@ from typing import Any
 import numpy as np
 from deap import algorithms, base, tools
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
+from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.evaluations import Evaluations
 
 
 class _Fitness(base.Fitness):

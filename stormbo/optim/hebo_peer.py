@@ -25,7 +25,8 @@ from typing import Iterator
 
 import numpy as np
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer
+from stormbo.optim.base import Objective, Optimizer
+from stormbo.optim.evaluations import Evaluations
 
 
 class HEBO(Optimizer):

@@ -2,7 +2,7 @@ r"""Optuna's samplers as peers, under the same budget, seeds and evaluation path
 Gaussian-process sampler and CMA-ES (``pip install -e ".[peers]"``).
 
 Each asks Optuna's study for one decision at a time (``study.ask``), evaluates it through
-:class:`~stormbo.optim.base.Evaluations` and tells the study the result. A sampler is
+:class:`~stormbo.optim.evaluations.Evaluations` and tells the study the result. A sampler is
 deterministic given its seed and what it has been told, so a resumed run replays.
 """
 
@@ -11,7 +11,8 @@ from __future__ import annotations
 import warnings
 from importlib.metadata import version
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer
+from stormbo.optim.base import Objective, Optimizer
+from stormbo.optim.evaluations import Evaluations
 
 
 class OptunaSampler(Optimizer):

@@ -6,7 +6,8 @@ import numpy as np
 
 from typing import Any
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer, from_unit
+from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.evaluations import Evaluations
 
 
 class RandomSearch(Optimizer):

@@ -69,7 +69,8 @@ from torch.quasirandom import SobolEngine
 from stormbo.acquisition import optimize_acquisition
 from stormbo.acquisition.risk import RISKS, OverStorms, RiskMeasure, quiet_jitter, risk_weights, transform
 from stormbo.models import HomoscedasticGP
-from stormbo.optim.base import Evaluations, OptimizationResult, Optimizer, from_unit
+from stormbo.optim.base import Optimizer, from_unit
+from stormbo.optim.evaluations import Evaluations, OptimizationResult
 
 __all__ = ["RiskAwareBO", "RiskResult", "STORM_RULES", "storm_features", "RISKS", "RiskMeasure", "risk_weights"]
 

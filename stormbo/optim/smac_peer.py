@@ -16,7 +16,8 @@ from importlib.metadata import version
 
 import numpy as np
 
-from stormbo.optim.base import Evaluations, Objective, Optimizer
+from stormbo.optim.base import Objective, Optimizer
+from stormbo.optim.evaluations import Evaluations
 
 
 def default_n_init(budget: int, dim: int) -> int:

@@ -3,6 +3,9 @@ import pytest
 import torch
 
 
+BO_FAST = {"num_restarts": 2, "raw_samples": 32}  # a small acquisition search: tests of the evaluation path
+
+
 class Branin:
     """A cheap plain-function objective (with bounds), counting its evaluations."""
 
