@@ -25,6 +25,30 @@ PAPER = {  # Table 1 of the paper: mean and std of the best after 30 simulations
     "epsilon": {"bo": (1008.35, 573.83), "ga": (2619.65, 1351.98)},
 }
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+COMMITTED = Path(__file__).resolve().parents[1] / "results" / "paper" / "committed_runs.csv"  # paper_runs.py
+
+
+def committed_lines(scenario: str, bo: pd.Series, budget: int) -> list[str]:
+    """The paper's own code's committed BO runs of ``scenario`` at ``budget`` samples
+    (``benchmarks/paper_runs.py``) beside our BO's best per seed ``bo``, or nothing."""
+    if not COMMITTED.exists():
+        return []
+    from scipy.stats import mannwhitneyu
+
+    runs = pd.read_csv(COMMITTED)
+    runs = runs[(runs.scenario == scenario) & (runs.samples == budget)].drop_duplicates(["seed"])
+    if runs.empty:
+        return []
+    theirs = runs["best"]
+    p = mannwhitneyu(bo.to_numpy(), theirs.to_numpy(), alternative="two-sided").pvalue
+    return [f"- The paper's own code, as committed (kLabUM/BaeOpt at {runs.commit.iloc[0][:7]}, GPyOpt's GP and EI, "
+            f"{budget} samples; `results/paper/committed_runs.csv` by `benchmarks/paper_runs.py`): "
+            f"{len(runs)} seeds, mean {theirs.mean():.2f} +- {theirs.std():.2f}, median {theirs.median():.2f}, "
+            f"against the {PAPER[scenario]['bo'][0]:.2f} +- {PAPER[scenario]['bo'][1]:.2f} of its Table 1. "
+            f"Our BO: {bo.mean():.2f} +- {bo.std():.2f}, median {bo.median():.2f} "
+            f"({'lower' if bo.mean() < theirs.mean() else 'higher'} mean, "
+            f"{'lower' if bo.median() < theirs.median() else 'higher'} median; Mann-Whitney p = {p:.2g}, "
+            f"different seeds)."]
 
 
 def wall_time(root: Path, name: str = "compare.log") -> tuple[float, int]:
@@ -164,6 +188,8 @@ def section(root: Path) -> str:
     if bo is not None and paper:
         pb = paper["bo"]
         lines.append(f"- The paper's BO: {pb[0]:.2f} +- {pb[1]:.2f}; ours: {bo['mean']:.2f} +- {bo['std']:.2f}.")
+        final = evaluations[evaluations.optimizer == "bo"].groupby("seed")["best_so_far"].last()
+        lines += committed_lines(scenario, final, budget)
         if "ga-paper" in summary.index:
             g, pg = summary.loc["ga-paper"], paper["ga"]
             claim = 100 * (pg[0] - pb[0]) / pb[0]
