@@ -234,12 +234,14 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     # grey-box: one GP per term, qLogEI of their known sum (MAP priors), the joint fit to convergence
     "composite": {"composite": True, "composite_fit_steps": None},
     "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # capped at 150 steps: the default
+    # the same with 128 quasi-MC samples of the terms' posterior in qLogEI instead of 256 (BO's time at d = 11)
+    "composite-mc128": {"composite": True, "composite_fit_steps": 150, "mc_samples": 128},
     # penalties as constraints: the constraint terms' proxies modelled, constrained qLogEI of the rest
     "constrained": {"composite": True, "constraints": True, "composite_fit_steps": None},
     "constrained-cap150": {"composite": True, "constraints": True, "composite_fit_steps": 150},
 }
 #: variants that need an objective made of terms (``term_names``); skipped on other problems.
-NEEDS_TERMS = {"composite", "composite-cap150", "constrained", "constrained-cap150"}
+NEEDS_TERMS = {"composite", "composite-cap150", "composite-mc128", "constrained", "constrained-cap150"}
 #: variants that need constraint terms (``constraint_names``); skipped on other problems.
 NEEDS_CONSTRAINTS = {"constrained", "constrained-cap150"}
 #: the scenarios with constraint terms (pure penalties: pystorms' flooding penalties).
