@@ -35,7 +35,6 @@ This module imports numpy only (plotting imports matplotlib when called).
 from __future__ import annotations
 
 import csv
-import datetime as dt
 import math
 import os
 from dataclasses import dataclass, field
@@ -46,18 +45,15 @@ import numpy as np
 
 from stormbo.envs.hyetographs import (ATLAS14_ANN_ARBOR_24H_10YR_MM, _n_steps, _positive_int, design_storm_draws,
                                       gradient_factors, lognormal_depths, scs_hyetograph, scs_type_ii)
-from stormbo.envs.inp import sections, tokens, write_rain
+from stormbo.envs.events import read_event
+from stormbo.envs.gages import own_series, rain_gages
+from stormbo.envs.inp import write_rain
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = [
-    "StormEnsemble",
-    "rain_gages",
-    "gage_coordinates",
-    "gages_in_use",
-]
+__all__ = ["StormEnsemble"]
 @dataclass(frozen=True, eq=False)
 class StormEnsemble:
     r"""``n_storms`` hyetographs on the same ``n_steps`` steps of ``step_minutes``.
@@ -339,7 +335,7 @@ class StormEnsemble:
         events = [Path(e) for e in events]
         if not events:
             raise ValueError("events is empty: give at least one CSV of time, intensity")
-        tables = [_read_event(path) for path in events]
+        tables = [read_event(path) for path in events]
         step = math.gcd(*(s for _, _, s in tables))
         rows = []
         for start, values, s in tables:
@@ -400,7 +396,7 @@ class StormEnsemble:
             path: Where to write the copy.
             index: Storm index in ``[0, n_storms)``.
             gage: The rain gage(s) to rewrite, one id or several; default: every gage of
-                the network (:func:`rain_gages`). Each must read a TIMESERIES; the same
+                the network (:func:`stormbo.envs.gages.rain_gages`). Each must read a TIMESERIES; the same
                 storm falls on all of them, scaled on each gage of ``gage_factors`` (such a
                 gage gets a series of its own, ``STORM_<id>``; the others keep theirs).
             drain_hours: Simulated hours after the storm, > 0, or None (the network's end).
@@ -438,117 +434,8 @@ class StormEnsemble:
         source = base_inp
         scaled = [g for g in dict.fromkeys(chosen) if g in self.gage_factors]
         if scaled:  # each scaled gage reads a series of its own
-            source = _own_series(base_inp, path, scaled)
+            source = own_series(base_inp, path, scaled)
         for g in dict.fromkeys(chosen):
             source = write_rain(source, path, self.gage_intensity(index, g), self.step_minutes, gage=g,
                                 drain_hours=drain_hours)
         return Path(path)
-
-
-def rain_gages(inp: str | os.PathLike) -> dict[str, str | None]:
-    r"""The rain gages of a network and the TIMESERIES each reads.
-
-    Args:
-        inp: Path of the ``.inp``.
-
-    Returns:
-        ``{gage id: series name}`` in file order (None for a gage reading a FILE).
-    """
-    lines = Path(inp).read_text(errors="replace").splitlines()
-    gages = {}
-    for i in sections(lines).get("RAINGAGES", []):
-        words = tokens(lines[i])
-        if words:
-            gages[words[0]] = words[5] if len(words) >= 6 and words[4].upper() == "TIMESERIES" else None
-    return gages
-
-
-def gage_coordinates(inp: str | os.PathLike) -> dict[str, tuple[float, float]]:
-    r"""``{gage id: (x, y)}`` of the network's ``[SYMBOLS]`` (the map coordinates of its gages).
-
-    Args:
-        inp: Path of the ``.inp``.
-    """
-    lines = Path(inp).read_text(errors="replace").splitlines()
-    out = {}
-    for i in sections(lines).get("SYMBOLS", []):
-        words = tokens(lines[i])
-        if len(words) >= 3:
-            out[words[0]] = (float(words[1]), float(words[2]))
-    return out
-
-
-def gages_in_use(inp: str | os.PathLike) -> list[str]:
-    r"""The rain gages some subcatchment of the network reads (``[SUBCATCHMENTS]``' second
-    column), in the order of :func:`rain_gages`."""
-    lines = Path(inp).read_text(errors="replace").splitlines()
-    used = {tokens(lines[i])[1] for i in sections(lines).get("SUBCATCHMENTS", []) if len(tokens(lines[i])) >= 2}
-    return [g for g in rain_gages(inp) if g in used]
-
-
-# --- helpers ----------------------------------------------------------------------------
-
-def _own_series(base_inp, path, gages: Sequence[str]) -> Path:
-    """Write ``base_inp`` to ``path`` with each of ``gages`` reading a series ``STORM_<id>``
-    (written next by ``write_rain``)."""
-    lines = Path(base_inp).read_text().splitlines()
-    for i in sections(lines).get("RAINGAGES", []):
-        words = tokens(lines[i])
-        if words and words[0] in gages:
-            lines[i] = " ".join(words[:5] + [f"STORM_{words[0]}"] + words[6:])
-    path = Path(path)
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def _read_event(path: Path) -> tuple[int, np.ndarray, int]:
-    """``(start minute, intensities, step minutes)`` of one event CSV."""
-    with open(path, newline="") as f:
-        rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
-    if rows and _minutes(rows[0][0]) is None:
-        rows = rows[1:]  # a header
-    if len(rows) < 1:
-        raise ValueError(f"{path}: no rows of time, intensity")
-    times, values = [], []
-    for n, row in enumerate(rows, start=1):
-        t = _minutes(row[0]) if len(row) >= 2 else None
-        try:
-            v = float(row[1]) if t is not None else math.nan
-        except ValueError:
-            v = math.nan
-        if t is None or not math.isfinite(v) or v < 0:
-            raise ValueError(f"{path}: row {n} {row!r} is not 'time, intensity' with a finite intensity >= 0")
-        times.append(t)
-        values.append(v)
-    absolute = isinstance(times[0], dt.datetime)
-    if absolute != all(isinstance(t, dt.datetime) for t in times):
-        raise ValueError(f"{path}: mixes date-times and times from the start")
-    minutes = ([(t - times[0]).total_seconds() / 60.0 for t in times] if absolute else [float(t) for t in times])
-    steps = np.diff(minutes) if len(minutes) > 1 else np.array([60.0])
-    step = float(steps[0])
-    if step <= 0 or step != round(step) or not np.all(steps == step):
-        raise ValueError(f"{path}: times must increase by one whole number of minutes, got steps {sorted(set(steps))}")
-    start = minutes[0]
-    if start < 0 or start % step:
-        raise ValueError(f"{path}: the first time ({start:g} min) must be >= 0 and a multiple of the step ({step:g})")
-    return int(start), np.array(values, dtype=np.float64), int(step)
-
-
-def _minutes(text: str) -> float | dt.datetime | None:
-    """A time cell as minutes from the start (number or ``H:MM[:SS]``), a date-time, or None."""
-    text = text.strip()
-    try:
-        return float(text)
-    except ValueError:
-        pass
-    parts = text.split(":")
-    if 2 <= len(parts) <= 3 and all(p.isdigit() for p in parts):
-        h, m, sec = (int(p) for p in parts + ["0"] * (3 - len(parts)))
-        return h * 60.0 + m + sec / 60.0
-    for fmt in ("%Y-%m-%d %H:%M:%S", "%Y-%m-%d %H:%M", "%Y-%m-%dT%H:%M:%S", "%Y-%m-%dT%H:%M",
-                "%m/%d/%Y %H:%M:%S", "%m/%d/%Y %H:%M"):
-        try:
-            return dt.datetime.strptime(text, fmt)
-        except ValueError:
-            continue
-    return None

@@ -21,7 +21,8 @@ from stormbo.envs.ensemble import StormEnsembleEnv
 from stormbo.envs.gamma import Gamma
 from stormbo.envs.simulation import resolve_inp
 from stormbo.envs.hyetographs import scs_hyetograph
-from stormbo.envs.storms import StormEnsemble, gage_coordinates, gages_in_use
+from stormbo.envs.gages import gage_coordinates, gages_in_use
+from stormbo.envs.storms import StormEnsemble
 
 __all__ = ["UncertainGamma", "gamma_storms", "nominal_storm", "GAMMA_DEPTH_IN", "GAMMA_DEPTH_CV",
            "GAMMA_DURATION_RANGE", "GAMMA_DURATION_EXPONENT", "GAMMA_MAX_GRADIENT"]

@@ -4,7 +4,8 @@ from swmm.toolkit import shared_enum
 
 from stormbo.envs.simulation import _LOCK, _swmm, resolve_inp
 from stormbo.envs.hyetographs import design_storm_draws, lognormal_depths
-from stormbo.envs.storms import StormEnsemble, gage_coordinates, gages_in_use, rain_gages
+from stormbo.envs.gages import gage_coordinates, gages_in_use, rain_gages
+from stormbo.envs.storms import StormEnsemble
 from tests.envs.test_hyetographs import _steepest_hours
 
 THETA = resolve_inp("pystorms:theta")
@@ -144,7 +145,6 @@ def test_events_of_your_own_become_an_ensemble(tmp_path):
 def test_write_inp_rains_on_the_networks_own_gages(tmp_path):
     storms = StormEnsemble.from_events([_event(tmp_path)])
     alpha, gamma = resolve_inp("pystorms:alpha"), resolve_inp("pystorms:gamma")
-    assert rain_gages(alpha) == {"RainGage": "2-yr"} and len(rain_gages(gamma)) == 10
     for network in (alpha, gamma):  # alpha's gage is not "1"; gamma has ten, all rewritten by default
         inp = str(storms.write_inp(network, tmp_path / "x.inp", 0, drain_hours=1.0))
         rain, minutes = _rain_of_every_subcatchment(inp)
@@ -250,9 +250,7 @@ def test_a_storm_varying_in_space_rains_each_gages_share_on_its_subcatchments(tm
 
     gamma = resolve_inp("pystorms:gamma")
     used = gages_in_use(gamma)
-    assert used == ["R9163", "R9164", "R9294"]  # the three gages gamma's 19 subcatchments read
     coords = gage_coordinates(gamma)
-    assert len(coords) == 10 and coords["R9164"] == (41115.887, 64707.014)
     storms = StormEnsemble.perturbed_design(3, 3.75, gages={g: coords[g] for g in used}, seed=2, max_gradient=0.3,
                                             duration_range=(1.0, 2.0))
     k = 1

@@ -2,7 +2,6 @@ import os
 import signal
 import tempfile
 import threading
-import time
 from concurrent.futures import ProcessPoolExecutor
 import multiprocessing
 from pathlib import Path

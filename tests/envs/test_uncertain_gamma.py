@@ -7,7 +7,7 @@ from stormbo.envs import SCENARIOS, Gamma, StormEnsemble, make_env
 from stormbo.envs.inp import sections, tokens
 from stormbo.envs.simulation import resolve_inp
 from stormbo.envs.hyetographs import design_storm_draws
-from stormbo.envs.storms import rain_gages
+from stormbo.envs.gages import rain_gages
 from stormbo.envs.uncertain_gamma import (
     GAMMA_DEPTH_CV,
     GAMMA_DEPTH_IN,
