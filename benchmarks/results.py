@@ -199,12 +199,12 @@ def section(root: Path) -> str:
     wall, logged = wall_time(root)
     task = evaluations.groupby(["optimizer", "seed"])["seconds"].sum().sum()
     old_bo = [r for r in (root / "runs").glob("bo-*/run.json") if "deduplicate" not in json.loads(r.read_text())]
-    rerun, rerun_runs = wall_time(root, "rerun-bo.log")
-    if rerun_runs and "bo" in summary.index:
-        lines += ["", f"{rerun_runs} BO runs of this table were recomputed with the current code "
-                  f"(`rerun-bo.log`: {rerun / 60:.1f} min), replacing runs made before BO's guard against "
-                  "repeating an evaluated decision and the GP's lengthscale floor; the wall time below is "
-                  "that of the original invocations, which simulated every run of the table once."]
+    for log in sorted(root.glob("rerun-*.log")):  # runs recomputed after a fix: its first line says which
+        rerun, rerun_runs = wall_time(root, log.name)
+        why = log.read_text().splitlines()[0].lstrip("# ")
+        lines += ["", f"{rerun_runs} {log.stem[len('rerun-'):]} runs of this table were recomputed with the current "
+                  f"code (`{log.name}`: {rerun / 60:.1f} min): {why}. The wall time below is that of the original "
+                  "invocations, which simulated every run of the table once."]
     if old_bo:
         lines += ["", f"Provenance: {len(old_bo)} BO runs of this table were computed before BO's guard against "
                   "repeating an evaluated decision and the GP's lengthscale floor were added (their `run.json` "
