@@ -55,11 +55,19 @@ def test_risk_bo_refuses_an_objective_without_storms(branin):
 
 RUN_EVERY_OPTIMIZER = """
 import hashlib, sys
+import torch
 from stormbo.optim import make_optimizer
 from tests.optim.peers import Bowl
-for name in sys.argv[1:]:
-    history = make_optimizer(name, Bowl(), 12, 0, progress=False).run().history
-    print(name, hashlib.sha256(history[["x_0", "x_1", "y"]].to_numpy().tobytes()).hexdigest())
+class TermBowl(Bowl):  # the bowl as a known sum of two terms: BO's composite form
+    term_names = ("x_0", "x_1")
+
+    def terms(self, X):
+        return ((torch.as_tensor(X) - self.minimizer) / (self.bounds[1] - self.bounds[0])).numpy() ** 2
+
+for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermBowl())]:
+    result = make_optimizer(name, objective, 12, 0, progress=False).run()
+    history = result.history[["x_0", "x_1", "y"]].to_numpy()
+    print(name, type(objective).__name__, hashlib.sha256(history.tobytes()).hexdigest())
 """
 
 
@@ -76,4 +84,4 @@ def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr():
     (out0, err0), (out1, err1) = (proc.communicate(timeout=600) for proc in procs)
     assert [proc.returncode for proc in procs] == [0, 0], err0 + err1
     assert err0 == err1 == ""  # a user sees no warning or log line of a third party
-    assert len(out0.splitlines()) == len(names) and out0 == out1
+    assert len(out0.splitlines()) == len(names) + 1 and out0 == out1
