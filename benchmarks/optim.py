@@ -7,9 +7,10 @@ At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
 with one gamma simulation (``stormbo.envs.simulation.run``, in this process), on one torch
 thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
-(``composite=True``, capped, with constraints) BO against the scalar GP on the logs of
-``results/ab-joint``. Target: at
-most 1.5 s per iteration at d = 11. Data: uniform decisions on the real scenarios (the
+(``composite=True``: the default, its joint fit to convergence, 128 MC samples, with
+constraints) BO against the scalar GP on the logs of ``results/ab-joint``, and the default's
+mean over the 25 iterations of a whole epsilon run. Target: at most 1.5 s per iteration at
+d = 11. Data: uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
 """
 
@@ -53,7 +54,7 @@ def main():
     print(f"{'d':>3} {'model':<7}{'s/iteration':>12}{'x gamma sim':>13}")
     for d, (X, y, env) in data.items():
         for model in ("gp", "mlhgp"):
-            bo = BayesianOptimization(env, budget=31, seed=0, model=model)
+            bo = BayesianOptimization(env, budget=31, seed=0, model=model, composite=False)  # the scalar GP
             times = []
             for k in range(args.repeats):
                 t0 = time.perf_counter()
@@ -67,9 +68,9 @@ def main():
 def composite_cost(repeats: int, sim: float) -> None:
     """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
     at n = 30 on the evaluations (with their terms and constraint proxies) of an A/B run of
-    ``results/ab-joint`` (``benchmarks/bo_ab.py``): composite BO, its joint fit capped at 150
-    L-BFGS-B steps, and, where the scenario has constraint terms, with its penalties as
-    constraints (capped or not)."""
+    ``results/ab-joint`` (``benchmarks/bo_ab.py``): composite BO (the default: its joint fit
+    capped at 150 L-BFGS-B steps), fitted to convergence, with 128 MC samples, and, where the scenario has constraint terms, with its penalties as
+    constraints (capped as the default, or fitted to the end)."""
     import pandas as pd
 
     from stormbo.envs import make_env
@@ -85,12 +86,13 @@ def composite_cost(repeats: int, sim: float) -> None:
         terms = frame.filter(regex="^term ").to_numpy(dtype=float)
         proxies = frame.filter(regex="^constraint ").to_numpy(dtype=float)
         with make_env(name, max_workers=0) as env:
-            variants = {"gp": {}, "composite": {"composite": True},
-                        "composite, cap 150": {"composite": True, "composite_fit_steps": 150}}
+            variants = {"gp": {"composite": False}, "composite, fit to end": {"composite": True, "composite_fit_steps": None},
+                        "composite (default)": {"composite": True},
+                        "composite, 128 MC": {"composite": True, "mc_samples": 128}}
             if proxies.shape[1] and not np.isnan(proxies).any():
-                variants.update({"constrained": {"composite": True, "constraints": True},
-                                 "constrained, cap 150": {"composite": True, "constraints": True,
-                                                          "composite_fit_steps": 150}})
+                variants.update({"constrained, fit to end": {"composite": True, "constraints": True,
+                                                             "composite_fit_steps": None},
+                                 "constrained": {"composite": True, "constraints": True}})
             bos = {k: BayesianOptimization(env, budget=31, seed=0, **o) for k, o in variants.items()}
             times = {k: [] for k in bos}
             for k in range(repeats):
@@ -99,12 +101,27 @@ def composite_cost(repeats: int, sim: float) -> None:
                     bo.propose(X, y, q=1, iteration=k, terms=terms if bo.composite else None,
                                constraints=proxies if bo.constraints else None)
                     times[label].append(time.perf_counter() - t0)
+            whole = [] if name != "epsilon" else run_mean(bos["composite (default)"], X, y, terms)
         t = {k: float(np.median(v)) for k, v in times.items()}
         for label in bos:
             if label != "gp":
                 print(f"{env.dim:>3} {label:<21}{t[label]:>9.3f}{t[label] / sim:>13.2f}   "
                       f"({t[label] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s; {terms.shape[1]} terms, "
                       f"{proxies.shape[1]} proxies; {name})")
+        if whole:
+            print(f"{env.dim:>3} the default over a whole run: {np.mean(whole):.3f} s an iteration (mean of its "
+                  f"{len(whole)} iterations, n = 5..29 evaluations seen; {name})")
+
+
+def run_mean(bo: BayesianOptimization, X: np.ndarray, y: np.ndarray, terms: np.ndarray) -> list[float]:
+    """Seconds of each of a 30-simulation run's 25 proposals, from the evaluations it had
+    seen (n = 5..29): BO's time per iteration over a whole run, not only its last."""
+    seconds = []
+    for n in range(5, 30):
+        t0 = time.perf_counter()
+        bo.propose(X[:n], y[:n], q=1, iteration=n, terms=terms[:n])
+        seconds.append(time.perf_counter() - t0)
+    return seconds
 
 
 if __name__ == "__main__":
