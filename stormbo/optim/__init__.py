@@ -1,7 +1,8 @@
 r"""Optimizers behind one interface: ``Optimizer(objective, budget, seed, ...).run()``."""
 
 from stormbo.optim.base import BatchObjective, Objective, Optimizer, TermObjective
-from stormbo.optim.evaluations import Evaluations, OptimizationResult, ResumeError
+from stormbo.optim.evaluations import Evaluations, OptimizationResult
+from stormbo.optim.log import ResumeError
 from stormbo.optim.ga import GeneticAlgorithm
 from stormbo.optim.random_search import RandomSearch
 from stormbo.optim.registry import OPTIMIZERS, make_optimizer

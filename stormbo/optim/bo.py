@@ -70,8 +70,8 @@ from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisi
 from stormbo.models import MODELS
 from stormbo.models.utils import jitter_context, torch_threads
 from stormbo.optim.base import Objective, Optimizer, from_unit
-from stormbo.optim.evaluations import Evaluations, reported_terms
 from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
+from stormbo.optim.evaluations import Evaluations, reported_terms
 
 
 def _rank(y: np.ndarray) -> np.ndarray:

@@ -51,7 +51,7 @@ from stormbo.progress import Progress
 if TYPE_CHECKING:
     from stormbo.optim.base import Objective
 
-__all__ = ["Evaluations", "OptimizationResult", "ResumeError", "reported_terms"]
+__all__ = ["Evaluations", "OptimizationResult", "reported_terms"]
 
 
 @dataclass
