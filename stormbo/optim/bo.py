@@ -144,7 +144,11 @@ class BayesianOptimization(Optimizer):
             Box-Cox / Yeo-Johnson) or ``"none"``.
         num_restarts: L-BFGS-B restarts of the acquisition optimization.
         raw_samples: Raw samples seeding the restarts.
-        mc_samples: Quasi-MC samples of the MC acquisitions.
+        mc_samples: Quasi-MC samples of the MC acquisitions (default None: 128 for composite
+            BO, 256 for the scalar GP's MC forms). 128 for composite was chosen by the A/B of
+            ``docs/bo_ab.md`` against 256: level on gamma (30 seeds: 17 wins, 13 losses,
+            p = 0.72) and epsilon (10 seeds: 5 / 5), better on the cheap suite (26 / 14,
+            p = 0.036) and 10% faster an iteration at d = 11.
         model_options: Extra keyword arguments of the model (e.g. ``{"ard": False}``). For
             ``model="gp"`` the default is ``{"priors": "dim-scaled"}``: MAP with BoTorch's
             dimension-scaled priors (Hvarfner et al. 2024), chosen by the A/B of
@@ -199,7 +203,7 @@ class BayesianOptimization(Optimizer):
         transform: str = "rank",
         num_restarts: int = 10,
         raw_samples: int = 512,
-        mc_samples: int = 256,
+        mc_samples: int | None = None,
         model_options: dict | None = None,
         deduplicate: bool = True,
         composite: bool | None = None,
@@ -228,7 +232,7 @@ class BayesianOptimization(Optimizer):
             raise ValueError(f"{acquisition} is analytic (q = 1 only); use q{acquisition} for q = {q}")
         self.n_init, self.model, self.acquisition, self.q = n_init, model, acquisition, q
         self.transform = transform
-        self.num_restarts, self.raw_samples, self.mc_samples = num_restarts, raw_samples, mc_samples
+        self.num_restarts, self.raw_samples = num_restarts, raw_samples
         self.model_options = dict(model_options or {})
         if model == "gp":
             self.model_options.setdefault("priors", "dim-scaled")
@@ -241,6 +245,11 @@ class BayesianOptimization(Optimizer):
                                                 or not isinstance(composite_fit_steps, int) or composite_fit_steps < 1):
             raise ValueError(f"composite_fit_steps must be a positive integer or None, got {composite_fit_steps!r}")
         self.composite_fit_steps = composite_fit_steps
+        if mc_samples is None:
+            mc_samples = 128 if self.composite else 256
+        elif isinstance(mc_samples, bool) or not isinstance(mc_samples, (int, np.integer)) or mc_samples < 1:
+            raise ValueError(f"mc_samples must be a positive integer or None, got {mc_samples!r}")
+        self.mc_samples = int(mc_samples)
         self.constraints = bool(constraints)
         if self.constraints and not (self.composite and getattr(objective, "constraint_names", None)):
             name = getattr(objective, "name", objective)

@@ -121,6 +121,8 @@ def test_a_budget_of_three_runs_with_the_defaults(branin):
     ({"n_init": 2.0}, r"n_init .* got 2.0"),
     ({"acquisition": "ucb"}, "unknown acquisition 'ucb'"),
     ({"acquisition": "logei", "q": 2}, "logei is analytic"),
+    ({"mc_samples": 0}, "mc_samples must be a positive integer or None, got 0"),
+    ({"mc_samples": 64.0}, "mc_samples must be a positive integer or None, got 64.0"),
 ])
 def test_bad_arguments(branin, kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -37,6 +37,13 @@ class Parts(Branin):
         return torch.as_tensor(self.terms(np.asarray(X)).sum(1)).unsqueeze(-1)
 
 
+def test_the_default_mc_samples_are_128_for_composite_and_256_for_the_scalar_gp():
+    assert BayesianOptimization(Parts(), budget=10, progress=False).mc_samples == 128
+    assert BayesianOptimization(Parts(), budget=10, composite=False, progress=False).mc_samples == 256
+    assert BayesianOptimization(Branin(), budget=10, q=2, progress=False).mc_samples == 256  # no terms
+    assert BayesianOptimization(Parts(), budget=10, mc_samples=32, progress=False).config()["mc_samples"] == 32
+
+
 def test_the_term_gps_reproduce_the_data_and_leave_constant_terms_out():
     rng = np.random.default_rng(0)
     X = rng.random((12, 2))
