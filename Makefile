@@ -31,10 +31,13 @@ bench: setup
 
 # docs/results.md: the full tables, every optimizer of the registry (finished runs are read back, so it resumes)
 ALL_OPTIMIZERS := bo,ga,ga-paper,random,tpe,optuna-gp,cmaes,ax,hebo,smac
+# epsilon's 30 seeds: BO, the paper's GA (the paper's pair) and the strongest peer of its 10-seed table
+EPSILON_30 := bo,ga-paper,hebo
 results: setup
 	mkdir -p results/gamma results/epsilon results/uq
 	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
 	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
+	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 30 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
 	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
 	$(PY) benchmarks/control.py --out results/control
 	$(PY) benchmarks/risk.py theta

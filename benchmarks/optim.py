@@ -7,8 +7,8 @@ At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
 with one gamma simulation (``stormbo.envs.simulation.run``, in this process), on one torch
 thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
-(``composite=True``: the default, its joint fit to convergence, 128 MC samples, with
-constraints) BO against the scalar GP on the logs of ``results/ab-joint``, and the default's
+(``composite=True``: the default with 128 MC samples, its joint fit to convergence, 256 MC
+samples (the default before), with constraints) BO against the scalar GP on the logs of ``results/ab-joint``, and the default's
 mean over the 25 iterations of a whole epsilon run. Target: at most 1.5 s per iteration at
 d = 11. Data: uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
@@ -69,7 +69,7 @@ def composite_cost(repeats: int, sim: float) -> None:
     """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
     at n = 30 on the evaluations (with their terms and constraint proxies) of an A/B run of
     ``results/ab-joint`` (``benchmarks/bo_ab.py``): composite BO (the default: its joint fit
-    capped at 150 L-BFGS-B steps), fitted to convergence, with 128 MC samples, and, where the scenario has constraint terms, with its penalties as
+    capped at 150 L-BFGS-B steps, 128 MC samples), fitted to convergence, with 256 MC samples, and, where the scenario has constraint terms, with its penalties as
     constraints (capped as the default, or fitted to the end)."""
     import pandas as pd
 
@@ -88,7 +88,7 @@ def composite_cost(repeats: int, sim: float) -> None:
         with make_env(name, max_workers=0) as env:
             variants = {"gp": {"composite": False}, "composite, fit to end": {"composite": True, "composite_fit_steps": None},
                         "composite (default)": {"composite": True},
-                        "composite, 128 MC": {"composite": True, "mc_samples": 128}}
+                        "composite, 256 MC": {"composite": True, "mc_samples": 256}}
             if proxies.shape[1] and not np.isnan(proxies).any():
                 variants.update({"constrained, fit to end": {"composite": True, "constraints": True,
                                                              "composite_fit_steps": None},

@@ -61,15 +61,15 @@ def wall_time(root: Path, name: str = "compare.log") -> tuple[float, int]:
     return sum(float(s) for _, s in found), sum(int(n) for n, _ in found)
 
 
-def finished_runs(root: Path) -> tuple[pd.DataFrame, int]:
+def finished_runs(root: Path) -> tuple[pd.DataFrame, list[tuple[str, int]]]:
     """The tidy evaluations of the finished runs in ``root/runs`` (a table still being
-    computed shows what is done), and the number of runs started."""
-    frames, started = [], 0
+    computed shows what is done), and the ``(optimizer, seed)`` of every run started."""
+    frames, started = [], []
     for run in sorted((root / "runs").iterdir()):
-        started += 1
+        optimizer, seed = run.name.rsplit("-", 1)
+        started.append((optimizer, int(seed)))
         if not (run / "result.json").exists():
             continue
-        optimizer, seed = run.name.rsplit("-", 1)
         history = pd.read_csv(run / "history.csv")
         history.insert(0, "seed", int(seed))
         history.insert(0, "optimizer", optimizer)
@@ -138,7 +138,10 @@ def reach_lines(evaluations: pd.DataFrame, factor: float = 2.0, known: dict | No
              f"every run kept under this table's directory). 'within {factor:g}x' "
              f"is the share of seeds whose best after {budget} simulations is at most {factor:g}x that value; "
              f"'simulations to reach' is the median over seeds of the first simulation that gets there "
-             f"(a run that never does counts as {budget + 1}, censored).", "",
+             f"(a run that never does counts as {budget + 1}, censored)."
+             + (f" The best known value is 0 (nothing left above the objective's limits): within {factor:g}x of "
+                "it means reaching 0 itself, so this table counts only the runs that found a perfect decision."
+                if best["y"] <= 0 else ""), "",
              f"| optimizer | within {factor:g}x | simulations to reach {factor:g}x (median) | runs that never reach |",
              "|---|---:|---:|---:|"]
     for name, r in table.iterrows():
@@ -147,27 +150,57 @@ def reach_lines(evaluations: pd.DataFrame, factor: float = 2.0, known: dict | No
     return lines + [""]
 
 
-def section(root: Path) -> str:
-    evaluations, started = finished_runs(root)
-    scenario = root.name
-    budget = int(evaluations["evaluation"].max())
+def table_lines(evaluations: pd.DataFrame, scenario: str) -> list[str]:
+    """The Table-1-like rows of ``evaluations`` (one per optimizer), the paper's beside them."""
     summary = summarize(evaluations).set_index("optimizer")
-    seeds = evaluations["seed"].nunique()
-    runs = evaluations.groupby(["optimizer", "seed"]).ngroups
-    lines = [f"## {scenario}: {seeds} seeds x {budget} simulations", ""]
-    if runs < started:
-        lines += [f"**Partial: {runs} runs finished of {started} started; the table below is what is done.** "
-                  f"Runs per optimizer: " + ", ".join(f"{o} {int(r.runs)}" for o, r in summary.iterrows()) + ".", ""]
-    lines += ["| optimizer | mean | std | median | IQR | mean vs BO | Wilcoxon p vs BO | paper mean +- std |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| optimizer | runs | mean | std | median | IQR | mean vs BO | Wilcoxon p vs BO | paper mean +- std |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     paper = PAPER.get(scenario, {})
     for name, r in summary.iterrows():
         vs = "" if np.isnan(r.mean_vs_bo_pct) else f"{r.mean_vs_bo_pct:+.1f}%"
         p = "" if np.isnan(r.wilcoxon_p) else f"{r.wilcoxon_p:.2g}"
         ref = paper.get("ga" if name == "ga-paper" else name if name == "bo" else "")
         ref = f"{ref[0]:.2f} +- {ref[1]:.2f}" if ref else ""
-        lines.append(f"| {name} | {r['mean']:.1f} | {r['std']:.1f} | {r['median']:.1f} | {r.q25:.1f} - {r.q75:.1f} "
-                     f"| {vs} | {p} | {ref} |")
+        lines.append(f"| {name} | {int(r.runs)} | {r['mean']:.1f} | {r['std']:.1f} | {r['median']:.1f} "
+                     f"| {r.q25:.1f} - {r.q75:.1f} | {vs} | {p} | {ref} |")
+    return lines
+
+
+def split_seeds(evaluations: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """The table of every optimizer, and that of the optimizers run on more seeds.
+
+    When some optimizers were run on more seeds than the others (epsilon: 30 seeds for BO,
+    the paper's GA and the strongest peer, 10 for every optimizer), the table of every
+    optimizer keeps the seeds below the median number of seeds per optimizer, and the
+    optimizers run on more seeds get a table of their own over all of theirs (None if none).
+    """
+    counts = evaluations.groupby("optimizer")["seed"].nunique()
+    k = int(np.median(counts))
+    wide = counts.index[counts > k]
+    if not len(wide):
+        return evaluations, None
+    return (evaluations[evaluations["seed"] < k].reset_index(drop=True),
+            evaluations[evaluations["optimizer"].isin(wide)].reset_index(drop=True))
+
+
+def section(root: Path) -> str:
+    every, started = finished_runs(root)
+    scenario = root.name
+    budget = int(every["evaluation"].max())
+    evaluations, longer = split_seeds(every)
+    summary = summarize(evaluations).set_index("optimizer")
+    seeds = evaluations["seed"].nunique()
+    runs = evaluations.groupby(["optimizer", "seed"]).ngroups
+    started = sum(seed <= evaluations["seed"].max() for _, seed in started)
+    lines = [f"## {scenario}: {seeds} seeds x {budget} simulations", ""]
+    if runs < started:
+        lines += [f"**Partial: {runs} runs finished of {started} started; the table below is what is done.** "
+                  f"Runs per optimizer: " + ", ".join(f"{o} {int(r.runs)}" for o, r in summary.iterrows()) + ".", ""]
+    lines += table_lines(evaluations, scenario)
+    if longer is not None:
+        s = longer.groupby("optimizer")["seed"].nunique()
+        lines += ["", f"The optimizers run on more seeds ({', '.join(s.index)}; up to {s.max()} seeds, every seed "
+                  "each of them finished):", ""] + table_lines(longer, scenario)
     lines += [""] + reach_lines(evaluations, known=best_known(root))
     peers = versions(root)
     if peers:
@@ -185,10 +218,17 @@ def section(root: Path) -> str:
                      f"{'above' if r.mean_vs_bo_pct > 0 else 'below'} BO's (BO {'better' if r.mean_vs_bo_pct > 0 else 'worse'} "
                      f"by the paper's measure); the paired difference is "
                      f"{'' if significant else 'not '}significant at 5% (Wilcoxon p = {r.wilcoxon_p:.2g}).")
+    paper = PAPER.get(scenario, {})
+    if longer is not None and "bo" in set(longer["optimizer"]):  # the paper's comparison on the most seeds
+        table, summary = longer, summarize(longer).set_index("optimizer")
+        bo = summary.loc["bo"]
+    else:
+        table = evaluations
     if bo is not None and paper:
         pb = paper["bo"]
-        lines.append(f"- The paper's BO: {pb[0]:.2f} +- {pb[1]:.2f}; ours: {bo['mean']:.2f} +- {bo['std']:.2f}.")
-        final = evaluations[evaluations.optimizer == "bo"].groupby("seed")["best_so_far"].last()
+        lines.append(f"- The paper's BO (30 seeds): {pb[0]:.2f} +- {pb[1]:.2f}; ours ({int(bo.runs)} seeds): "
+                     f"{bo['mean']:.2f} +- {bo['std']:.2f}.")
+        final = table[table.optimizer == "bo"].groupby("seed")["best_so_far"].last()
         lines += committed_lines(scenario, final, budget)
         if "ga-paper" in summary.index:
             g, pg = summary.loc["ga-paper"], paper["ga"]
@@ -197,7 +237,7 @@ def section(root: Path) -> str:
                          f"configuration we measure {g.mean_vs_bo_pct:+.2f}%; against the fair real-coded GA "
                          f"{summary.loc['ga'].mean_vs_bo_pct:+.2f}%." if "ga" in summary.index else "")
     wall, logged = wall_time(root)
-    task = evaluations.groupby(["optimizer", "seed"])["seconds"].sum().sum()
+    task = every.groupby(["optimizer", "seed"])["seconds"].sum().sum()
     old_bo = [r for r in (root / "runs").glob("bo-*/run.json") if "deduplicate" not in json.loads(r.read_text())]
     for log in sorted(root.glob("rerun-*.log")):  # runs recomputed after a fix: its first line says which
         rerun, rerun_runs = wall_time(root, log.name)
