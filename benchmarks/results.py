@@ -184,14 +184,14 @@ def split_seeds(evaluations: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame |
 
 
 def section(root: Path) -> str:
-    every, started = finished_runs(root)
+    every, begun = finished_runs(root)
     scenario = root.name
     budget = int(every["evaluation"].max())
     evaluations, longer = split_seeds(every)
     summary = summarize(evaluations).set_index("optimizer")
     seeds = evaluations["seed"].nunique()
     runs = evaluations.groupby(["optimizer", "seed"]).ngroups
-    started = sum(seed <= evaluations["seed"].max() for _, seed in started)
+    started = sum(seed <= evaluations["seed"].max() for _, seed in begun)  # runs begun on this table's seeds
     lines = [f"## {scenario}: {seeds} seeds x {budget} simulations", ""]
     if runs < started:
         lines += [f"**Partial: {runs} runs finished of {started} started; the table below is what is done.** "
