@@ -12,8 +12,9 @@ in ``OUT/runs/OPTIMIZER-SEED/`` as it goes. Hence:
   retried task *resumes* the run from its persisted evaluations, so every row comes back
   exactly once (rows are keyed by optimizer, seed and evaluation).
 
-The engine is an embedded ``LocalCluster`` of single-threaded worker processes (one per
-core) by default, with no server to install; ``client`` may instead be a
+The engine (:mod:`stormbo.benchmark.cluster`) is an embedded ``LocalCluster`` of
+single-threaded worker processes (one per core) by default, with no server to install;
+``client`` may instead be a
 ``dask.distributed.Client`` or the address of any running scheduler (workers on other
 machines, or a SLURM/PBS cluster through dask-jobqueue; see the README).
 """
@@ -179,8 +180,10 @@ def compare(
         with Progress(len(optimizers) * len(seeds), desc=f"{name} runs", enabled=progress,
                       initial=len(results)) as bar:
             if todo:
+                from stormbo.benchmark.cluster import client_for  # distributed only when there is work
+
                 bar.update(0, **best)
-                with _client(client, workers) as dask_client:
+                with client_for(client, workers) as dask_client:
                     futures = {
                         dask_client.submit(run_one, problem, o, s, budget, str(runs / f"{o}-{s}"), options.get(o),
                                            key=f"stormbo-{name}-{o}-{s}-{budget}-{time.time_ns()}", pure=False): (o, s)
@@ -305,41 +308,3 @@ def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFra
     fig = plot_convergence(histories, title=f"{name}: {n_seeds} seeds, {budget} simulations each")
     fig.savefig(root / "convergence.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
-
-
-class _client:
-    """A Dask client: the given one, one connected to an address, or an embedded cluster."""
-
-    def __init__(self, client: Any, workers: int | None):
-        self.given, self.workers = client, workers
-        self.own = []
-
-    def __enter__(self):
-        from distributed import Client, LocalCluster
-
-        if isinstance(self.given, Client):
-            return self.given
-        if self.given is not None:
-            client = Client(self.given, timeout="30s")
-            self.own = [client]
-            return client
-        cluster = LocalCluster(n_workers=self.workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0")
-        client = Client(cluster)
-        self.own = [client, cluster]
-        return client
-
-    def __exit__(self, *exc):
-        import logging
-
-        # Closing our own cluster: a worker that imported torch may take over the nanny's
-        # 4 s to exit on a busy machine and is then killed, with a warning; nothing is lost.
-        nanny = logging.getLogger("distributed.nanny")
-        level = nanny.level
-        if len(self.own) == 2:
-            nanny.setLevel(logging.ERROR)
-        try:
-            for thing in self.own:
-                thing.close()
-        finally:
-            nanny.setLevel(level)

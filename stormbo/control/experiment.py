@@ -101,7 +101,7 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
         ``OUT/summary.csv``, which keeps the rows of the scenarios not run this time.
     """
     from stormbo.benchmark import compare
-    from stormbo.benchmark.compare import _client  # one embedded cluster for all the pairs
+    from stormbo.benchmark.cluster import client_for  # one embedded cluster for all the pairs
 
     per_scenario = {}
     for scenario in experiments:
@@ -115,7 +115,7 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
             raise ValueError(f"{scenario}: unknown policies {unknown}; one of {', '.join(POLICIES)}")
     root = Path(out)
     frames = []
-    with _client(client, workers) as dask_client:
+    with client_for(client, workers) as dask_client:
         for scenario, policies in experiments.items():
             for policy in policies:
                 where = root / Path(str(scenario)).stem / policy
