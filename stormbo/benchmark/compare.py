@@ -14,9 +14,9 @@ in ``OUT/runs/OPTIMIZER-SEED/`` as it goes. Hence:
 
 The engine (:mod:`stormbo.benchmark.cluster`) is an embedded ``LocalCluster`` of
 single-threaded worker processes (one per core) by default, with no server to install;
-``client`` may instead be a
-``dask.distributed.Client`` or the address of any running scheduler (workers on other
-machines, or a SLURM/PBS cluster through dask-jobqueue; see the README).
+``client`` may instead be a ``dask.distributed.Client`` or the address of any running
+scheduler (workers on other machines, or a SLURM/PBS cluster through dask-jobqueue; see
+the README).
 """
 
 from __future__ import annotations
