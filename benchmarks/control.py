@@ -3,6 +3,8 @@ static BO, over seeds and budgets; resumable (repeat the command to continue or 
 
     nice -n 19 python benchmarks/control.py --out results/control [--seeds 10] [--workers 2]
     python benchmarks/control.py --out /tmp/c --seeds 1 --budgets 3 --only theta   # a smoke run
+    python benchmarks/control.py --out results/control --only epsilon --seeds 5 \
+        --policies equal-filling,constant-flow,static   # one policy's seeds first
 
 Writes ``OUT/summary.csv`` (scenario, policy, optimizer, budget, runs, median, mean, std: the
 best of the first ``budget`` simulations over the seeds) and each pair's ``compare`` output in
@@ -31,12 +33,15 @@ def main():
     parser.add_argument("--optimizers", default="bo")
     parser.add_argument("--budgets", default=None, help="comma-separated; default: each scenario's own")
     parser.add_argument("--only", default=None, help="comma-separated scenarios (default: all)")
+    parser.add_argument("--policies", default=None,
+                        help="comma-separated, run in this order (default: each scenario's own)")
     parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args()
     only = args.only.split(",") if args.only else list(EXPERIMENTS)
     budgets = {name: [int(b) for b in args.budgets.split(",")] if args.budgets else EXPERIMENTS[name][1]
                for name in only}
-    summary = run_experiment(args.out, {name: EXPERIMENTS[name][0] for name in only},
+    policies = {name: args.policies.split(",") if args.policies else EXPERIMENTS[name][0] for name in only}
+    summary = run_experiment(args.out, policies,
                              optimizers=args.optimizers.split(","), seeds=args.seeds, budgets=budgets,
                              workers=args.workers)
     print(summary.to_string(index=False))
