@@ -375,8 +375,35 @@ def control_section(root: Path) -> str:
             beat = ", ".join(f"{r.policy} {'beats' if r['median'] < value else 'does not beat'} it"
                              for _, r in rows.iterrows())
             lines.append(f"- Reference: {label}: {value:.2f}. At {budgets[-1]} simulations (median): {beat}.")
-        lines.append("")
+        lines += ["", control_figure(root, scenario, list(group["policy"].unique()),
+                                     [value for _, value in references.get(scenario, [])]), ""]
     return "\n".join(lines)
+
+
+def control_figure(root: Path, scenario: str, policies: list[str], references: list[float]) -> str:
+    """Each policy's BO convergence (median and IQR over its seeds) on one scenario, against
+    static BO and the published controllers' values; written to docs/results/, returns its link."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stormbo.plotting import plot_convergence
+
+    histories = {}
+    for policy in policies:
+        frame = pd.read_csv(root / scenario / policy / "evaluations.csv")
+        histories[policy] = [g for _, g in frame[frame["optimizer"] == "bo"].groupby("seed")]
+    fig = plot_convergence(histories, title=f"{scenario}: policies tuned by BO against static BO")
+    ax = fig.axes[0]
+    for value in references:
+        if value > 0:
+            ax.axhline(value, color="grey", linestyle=":", linewidth=1)
+    figure = DOCS / "results" / f"control_{scenario}.png"
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return f"![{scenario}: closed-loop convergence (dotted: the published controllers' positive values)](results/{figure.name})"
 
 
 def risk_section(root: Path) -> str:
