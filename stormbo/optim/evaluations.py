@@ -220,10 +220,11 @@ class Evaluations:
                 todo.append(i)
                 continue
             if not np.array_equal(stored[0], x):
-                raise ResumeError(
-                    f"evaluation {first + i + 1} on disk was x={stored[0].tolist()} but the resumed run "
-                    f"proposes x={x.tolist()}: the run's settings or software changed"
-                )
+                changed = {} if self.log is None else self.log.changed_environment
+                why = (f"the environment changed since the run was last opened (saved, now): {changed}" if changed
+                       else "the run's settings, software or machine changed")
+                raise ResumeError(f"evaluation {first + i + 1} on disk was x={stored[0].tolist()} but the resumed "
+                                  f"run proposes x={x.tolist()}: {why}")
             y[i], seconds[i], errors[i] = stored[1], stored[2], stored[3]
             terms[i], constraints[i] = stored[4], stored[5]
             self._progress(y[i])

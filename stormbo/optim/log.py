@@ -9,6 +9,9 @@ and given the column, ``nan``, when resumed).
 
 A run found on disk is resumed only if its settings match the run asked for; its budget may
 be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
+``DIR/environment.json`` holds the :func:`environment` of the last process that opened the
+run, so that a resumed run that proposes another decision than the one on disk can say what
+changed (a package's version, the CPU, torch's threads).
 """
 
 from __future__ import annotations
@@ -51,6 +54,9 @@ class EvaluationLog:
             constraints)}`` read back from disk (``terms``: ``n_terms`` array,
             ``constraints``: ``n_constraints``, ``nan`` where the log has no such column).
         earlier_budgets: Budgets of the earlier runs this one extends (ascending).
+        changed_environment: ``{key: (saved, now)}``: where this process's
+            :func:`environment` differs from that of the last one that opened the run
+            (empty for a new run, or a run written before ``environment.json`` existed).
     """
 
     FILE = "evaluations.csv"
@@ -61,8 +67,8 @@ class EvaluationLog:
         self.term_names, self.constraint_names = tuple(term_names), tuple(constraint_names)
         names = (self.term_names, self.constraint_names)
         out.mkdir(parents=True, exist_ok=True)
-        self.out, self.stored, self.earlier_budgets = out, {}, []
-        log, run = out / self.FILE, out / "run.json"
+        self.out, self.stored, self.earlier_budgets, self.changed_environment = out, {}, [], {}
+        log, run, where = out / self.FILE, out / "run.json", out / "environment.json"
         record = dict(config)
         if log.exists() or run.exists():
             if not resume:
@@ -88,7 +94,11 @@ class EvaluationLog:
             self.earlier_budgets = sorted(set(earlier))
             if self.earlier_budgets:
                 record["earlier_budgets"] = self.earlier_budgets
+        now = environment()
+        if where.exists() and (log.exists() or run.exists()):
+            self.changed_environment = environment_changes(json.loads(where.read_text()), now)
         run.write_text(json.dumps(record, indent=2))
+        where.write_text(json.dumps(now, indent=2))
         new = not log.exists() or log.stat().st_size == 0
         self._file = open(log, "a", newline="")
         self._writer = csv.writer(self._file)
@@ -226,9 +236,10 @@ NUMERICAL_PACKAGES = ("numpy", "scipy", "torch", "gpytorch", "botorch", "deap", 
 
 
 def environment() -> dict:
-    """Where a run was computed: Python, the numerical packages' versions and the torch
-    thread count (``result.json``'s ``environment``). BO's histories are bit-reproducible
-    for a seed only within one such environment (the simulations across all of them)."""
+    """Where a run was computed: Python, the CPU, the numerical packages' versions and the
+    torch thread count (``result.json``'s ``environment``). BO's histories are
+    bit-reproducible for a seed only within one such environment (the simulations across
+    all of them): another CPU may take other vectorized paths in torch's linear algebra."""
     import platform
     import sys
     from importlib.metadata import PackageNotFoundError, version
@@ -241,5 +252,28 @@ def environment() -> dict:
             versions[name] = None
     torch = sys.modules.get("torch")
     threads = torch.get_num_threads() if torch is not None else None
-    return {"python": platform.python_version(), "machine": platform.machine(), "packages": versions,
-            "torch_threads": threads}
+    return {"python": platform.python_version(), "machine": platform.machine(), "cpu": _cpu(),
+            "packages": versions, "torch_threads": threads}
+
+
+def environment_changes(saved: dict, now: dict) -> dict:
+    """``{key: (saved, now)}`` for each entry of two :func:`environment` records that
+    differs, packages by name (``"packages.botorch"``)."""
+    flat = [{**{k: v for k, v in e.items() if k != "packages"},
+             **{f"packages.{k}": v for k, v in (e.get("packages") or {}).items()}} for e in (saved, now)]
+    return {k: (flat[0].get(k), flat[1].get(k)) for k in sorted(set(flat[0]) | set(flat[1]))
+            if flat[0].get(k) != flat[1].get(k)}
+
+
+def _cpu() -> str:
+    """The CPU's model name (Linux's ``/proc/cpuinfo``; elsewhere ``platform.processor()``)."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()

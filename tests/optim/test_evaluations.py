@@ -1,5 +1,6 @@
 import json
 import os
+from importlib.metadata import version
 import signal
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import torch
 from stormbo.envs import Theta
 from stormbo.optim import GeneticAlgorithm, Optimizer, RandomSearch, ResumeError
 from stormbo.optim.base import BatchObjective, Objective
-from stormbo.optim.log import read_log
+from stormbo.optim.log import environment, read_log
 from tests.optim.conftest import BO_FAST, Branin, same_history
 
 
@@ -24,8 +25,6 @@ def test_persisted_run_and_refusal_to_overwrite(branin, tmp_path):
     assert same_history(on_disk, result.history)
     saved = json.loads((tmp_path / "result.json").read_text())
     assert saved["best_y"] == result.best_y and saved["optimizer"] == "ga"
-    from importlib.metadata import version
-
     assert saved["environment"]["packages"]["deap"] == version("deap")  # where it was computed
     assert saved["environment"]["torch_threads"] == torch.get_num_threads()
     with pytest.raises(ResumeError, match="already holds a run"):
@@ -157,8 +156,19 @@ def test_a_resumed_bo_run_proposes_again_only_its_last_batch_on_disk(branin, tmp
     assert same_history(resumed.run().history, full.history)
     assert Counting.calls == 3  # evaluation 8 (the last on disk, checked against it), then 9 and 10
     assert resumed.last_evaluations.n_simulated == 2
-    with pytest.raises(ResumeError, match="evaluation 8 on disk was"):  # a changed last batch is refused
+    with pytest.raises(ResumeError, match="evaluation 8 on disk was.*settings, software or machine changed"):
+        BayesianOptimization(branin, out=tmp_path / "changed", resume=True, **options).run()  # a changed last batch
+
+    # written elsewhere: the refusal names what differs from the environment.json on disk
+    elsewhere = json.loads((tmp_path / "full" / "environment.json").read_text())
+    assert elsewhere == environment() and elsewhere["cpu"]
+    elsewhere["packages"]["botorch"], elsewhere["cpu"] = "0.1.0", "another CPU"
+    (tmp_path / "changed" / "environment.json").write_text(json.dumps(elsewhere))
+    with pytest.raises(ResumeError, match=r"environment changed.*'cpu': \('another CPU', .*"
+                                          r"'packages.botorch': \('0.1.0', '" + version("botorch")):
         BayesianOptimization(branin, out=tmp_path / "changed", resume=True, **options).run()
+    now = json.loads((tmp_path / "changed" / "environment.json").read_text())
+    assert now == environment()  # the opening records where the run goes on
 
 
 def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_logs_resume(tmp_path):
