@@ -7,6 +7,7 @@ import pytest
 import torch
 from botorch.sampling import SobolQMCNormalSampler
 
+from stormbo.acquisition.risk import quiet_jitter
 from stormbo.envs import StormEnsemble, Theta, UncertainTheta
 from stormbo.optim import make_optimizer
 from stormbo.optim.risk_bo import RiskAwareBO, RiskResult, storm_features
@@ -50,8 +51,9 @@ def test_predicted_risk_is_the_risk_measure_of_the_models_samples(run):
     model = optimizer.fit(X, y, seed=5)
     decisions = np.array([[0.1], [0.5]])
     ours = optimizer.predicted_risk(model, decisions, seed=11)
-    posterior = model.posterior(torch.as_tensor(decisions).unsqueeze(-2))
-    samples = SobolQMCNormalSampler(torch.Size([optimizer.mc_samples]), seed=11)(posterior).detach().numpy()
+    with quiet_jitter():  # as the library samples: near-identical storms may need jitter on some CPUs
+        posterior = model.posterior(torch.as_tensor(decisions).unsqueeze(-2))
+        samples = SobolQMCNormalSampler(torch.Size([optimizer.mc_samples]), seed=11)(posterior).detach().numpy()
     # mc x 2 x n_storms x 1 of -log1p(y): back to y, CVaR_0.8 over the 5 storms in numpy
     y_samples = np.expm1(-samples[..., 0])
     assert y_samples.shape == (optimizer.mc_samples, 2, 5)
