@@ -98,7 +98,8 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
 
     Returns:
         The summary of these experiments (:data:`SUMMARY_COLUMNS`), also written to
-        ``OUT/summary.csv``, which keeps the rows of the scenarios not run this time.
+        ``OUT/summary.csv``, which keeps the rows of the (scenario, policy) pairs not run
+        this time (e.g. one policy's seeds extended, the others' rows as they were).
     """
     from stormbo.benchmark import compare
     from stormbo.benchmark.cluster import client_for  # one embedded cluster for all the pairs
@@ -127,8 +128,10 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
                 frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)[SUMMARY_COLUMNS]
     root.mkdir(parents=True, exist_ok=True)
-    path, ran = root / "summary.csv", {Path(str(s)).stem for s in experiments}
+    path = root / "summary.csv"
+    ran = {(Path(str(s)).stem, p) for s, policies in experiments.items() for p in policies}
     kept = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=SUMMARY_COLUMNS)
-    kept = kept[~kept["scenario"].isin(ran)]  # the rows of scenarios not run this time stay
+    pairs = list(zip(kept["scenario"], kept["policy"]))
+    kept = kept[[pair not in ran for pair in pairs]]  # the rows of pairs not run this time stay
     (pd.concat([kept, summary], ignore_index=True) if len(kept) else summary).to_csv(path, index=False)
     return summary

@@ -64,3 +64,8 @@ def test_the_experiment_runs_resumes_and_extends(tmp_path, client):
     longer = pd.read_csv(out / "theta" / "depth-rule" / "runs" / "random-0" / "history.csv")
     assert len(longer) == 3 and longer.iloc[:2].drop(columns="seconds").equals(history.drop(columns="seconds"))
     assert again.loc[again["budget"] == 1, "median"].tolist() == summary.loc[summary["budget"] == 1, "median"].tolist()
+    one = run_experiment(out, {"theta": ["depth-rule"]}, optimizers=["random"], seeds=2, budgets=[1, 3],
+                         client=client, progress=False)  # one policy's seeds extended
+    on_disk = pd.read_csv(out / "summary.csv")  # gamma's and theta static's rows stay, depth-rule's are replaced
+    assert on_disk.iloc[:3].equals(pd.concat([other, again.iloc[:2]], ignore_index=True))
+    assert on_disk.iloc[3:].reset_index(drop=True).equals(one) and one["runs"].tolist() == [2, 2]
