@@ -5,6 +5,7 @@ import torch
 from botorch.acquisition import AcquisitionFunction
 
 from stormbo.acquisition import ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition
+from stormbo.acquisition.risk import quiet_jitter
 from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
 
 
@@ -29,7 +30,9 @@ def test_every_acquisition_is_maximized_reproducibly(data, name):
         b, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=2, raw_samples=32, seed=3)
     assert a.shape == (q, 3) and a.dtype == torch.double
     assert torch.equal(a, b)
-    with torch.no_grad():  # the maximizer beats nine in ten uniform random batches
+    # the maximizer beats nine in ten uniform random batches; the noisy forms' joint posterior over a
+    # random batch and the baseline may need jitter on some CPUs (optimize_acqf records that itself)
+    with torch.no_grad(), quiet_jitter():
         others = acq(torch.rand(200, q, 3, generator=torch.Generator().manual_seed(0), dtype=torch.double))
     assert value >= others.quantile(0.9)
 
