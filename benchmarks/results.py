@@ -256,8 +256,16 @@ def section(root: Path) -> str:
     lines += ["", f"Wall time of this table on this machine: {when} "
               f"(simulation time inside the runs: {task / 60:.1f} min of worker time, i.e. about "
               f"{task / 120:.1f} min of wall time on 2 workers).", ""]
-    figure = DOCS / "results" / f"{scenario}_convergence.png"
-    figure.parent.mkdir(parents=True, exist_ok=True)
+    histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
+    figure = save_convergence(histories, f"{scenario}: {seeds} seeds, {budget} simulations each"
+                              + ("" if runs == started else " (partial)"), f"{scenario}_convergence.png")
+    lines += [f"![{scenario} convergence](results/{figure.name})", ""]
+    return "\n".join(lines)
+
+
+def save_convergence(histories: dict, title: str, name: str, references: tuple[float, ...] = ()) -> Path:
+    """``plot_convergence`` of ``histories`` written to ``docs/results/NAME``, with each
+    positive reference value as a dotted line; returns the file's path."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -265,13 +273,15 @@ def section(root: Path) -> str:
 
     from stormbo.plotting import plot_convergence
 
-    histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
-    fig = plot_convergence(histories, title=f"{scenario}: {seeds} seeds, {budget} simulations each"
-                           + ("" if runs == started else " (partial)"))
+    fig = plot_convergence(histories, title=title)
+    for value in references:
+        if value > 0:
+            fig.axes[0].axhline(value, color="grey", linestyle=":", linewidth=1)
+    figure = DOCS / "results" / name
+    figure.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(figure, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    lines += [f"![{scenario} convergence](results/{figure.name})", ""]
-    return "\n".join(lines)
+    return figure
 
 
 def uq_section(root: Path) -> str:
@@ -383,26 +393,12 @@ def control_section(root: Path) -> str:
 def control_figure(root: Path, scenario: str, policies: list[str], references: list[float]) -> str:
     """Each policy's BO convergence (median and IQR over its seeds) on one scenario, against
     static BO and the published controllers' values; written to docs/results/, returns its link."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from stormbo.plotting import plot_convergence
-
     histories = {}
     for policy in policies:
         frame = pd.read_csv(root / scenario / policy / "evaluations.csv")
         histories[policy] = [g for _, g in frame[frame["optimizer"] == "bo"].groupby("seed")]
-    fig = plot_convergence(histories, title=f"{scenario}: policies tuned by BO against static BO")
-    ax = fig.axes[0]
-    for value in references:
-        if value > 0:
-            ax.axhline(value, color="grey", linestyle=":", linewidth=1)
-    figure = DOCS / "results" / f"control_{scenario}.png"
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(figure, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    figure = save_convergence(histories, f"{scenario}: policies tuned by BO against static BO",
+                              f"control_{scenario}.png", tuple(references))
     return f"![{scenario}: closed-loop convergence (dotted: the published controllers' positive values)](results/{figure.name})"
 
 

@@ -131,7 +131,6 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
     path = root / "summary.csv"
     ran = {(Path(str(s)).stem, p) for s, policies in experiments.items() for p in policies}
     kept = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=SUMMARY_COLUMNS)
-    pairs = list(zip(kept["scenario"], kept["policy"]))
-    kept = kept[[pair not in ran for pair in pairs]]  # the rows of pairs not run this time stay
+    kept = kept[[pair not in ran for pair in zip(kept["scenario"], kept["policy"])]]  # pairs not run stay
     (pd.concat([kept, summary], ignore_index=True) if len(kept) else summary).to_csv(path, index=False)
     return summary

@@ -95,7 +95,7 @@ class EvaluationLog:
             if self.earlier_budgets:
                 record["earlier_budgets"] = self.earlier_budgets
         now = environment()
-        if where.exists() and (log.exists() or run.exists()):
+        if where.exists():  # written with run.json, so only beside a run
             self.changed_environment = environment_changes(json.loads(where.read_text()), now)
         run.write_text(json.dumps(record, indent=2))
         where.write_text(json.dumps(now, indent=2))
