@@ -40,6 +40,6 @@ results: setup
 	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 30 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
 	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
 	$(PY) benchmarks/control.py --out results/control
-	$(PY) benchmarks/risk.py theta
-	$(PY) benchmarks/risk.py gamma
+	$(PY) -m stormbo.experiments.risk theta
+	$(PY) -m stormbo.experiments.risk gamma
 	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md

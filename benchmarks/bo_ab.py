@@ -36,7 +36,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-
 # --- synthetic problems (plain numpy; minimize; bounds [0, 1]^d) ---------------------------
 
 
@@ -209,7 +208,7 @@ def make_problem(name: str) -> Any:
         if name in SYNTHETIC_TERMS:
             return SyntheticTerms(name, d, f, *SYNTHETIC_TERMS[name])
         return Synthetic(name, d, f)
-    from stormbo.envs import make_env
+    from stormbo.scenarios import make_env
 
     return make_env(name, max_workers=0)  # simulate in the worker process itself
 

@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 import stormbo.control
-from stormbo.control.experiment import run_experiment
+from stormbo.experiments.control import run_experiment
 
 #: scenario -> (policies, budgets): the issue's experiments.
 EXPERIMENTS = {

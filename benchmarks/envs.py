@@ -7,7 +7,7 @@ printed as ratios (the machine is noisy: compare the ratios, not the seconds):
 
 - engine alone: ``swmm.toolkit.solver`` with the settings applied once and the run
   advanced by one ``swmm_stride`` call: no Python per step, no objective;
-- stormbo: ``stormbo.envs.simulation.run`` (settings held, re-applied every step where the
+- stormbo: ``stormbo.engine.run.run`` (settings held, re-applied every step where the
   env does so, as beta's pump; objective read every step), in this process, and ``env(x)``
   through the env's worker pool (what users call);
 - pystorms: its own scenario step loop (``env.step(actions)`` until done, logging on, as
@@ -34,8 +34,9 @@ from pathlib import Path
 import numpy as np
 from swmm.toolkit import shared_enum, solver
 
-from stormbo.envs import Beta, Epsilon, Gamma, Zeta
-from stormbo.envs.simulation import resolve_inp, run
+from stormbo.engine.inp import resolve_inp
+from stormbo.engine.run import run
+from stormbo.scenarios import Beta, Epsilon, Gamma, Zeta
 
 ORACLE = Path(__file__).resolve().parents[1] / "tests" / "envs" / "pystorms_oracle.py"
 SCENARIOS = {"gamma": Gamma, "epsilon": Epsilon, "beta": Beta, "zeta": Zeta}

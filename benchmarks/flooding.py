@@ -6,7 +6,7 @@ Two ways to evaluate an objective with flooding terms, side by side, interleaved
 random decisions (one process, one simulation at a time):
 
 - per step: the flooding rate of every node the objective names is read after every routing
-  step of the one run (what ``stormbo.envs.simulation.run`` does);
+  step of the one run (what ``stormbo.engine.run.run`` does);
 - re-run: the run reads no flooding; a node that flooded anyway (SWMM's node statistics
   tell) makes the deterministic run be repeated with its flooding read every step. Its time
   is measured as a run of the objective without its flooding terms plus, when a node flooded,
@@ -26,9 +26,9 @@ import time
 import numpy as np
 from swmm.toolkit import solver
 
-from stormbo.envs import Beta, Epsilon, Gamma, Theta
-from stormbo.envs.objectives import Objective
-from stormbo.envs.simulation import Task, run
+from stormbo.engine.run import Task, run
+from stormbo.objectives import Objective
+from stormbo.scenarios import Beta, Epsilon, Gamma, Theta
 
 
 def timed(task: Task) -> tuple[float, object]:

@@ -10,7 +10,7 @@ their ratio and whether the two tables are identical (they must be: same seeds).
 import argparse
 import tempfile
 
-from stormbo.benchmark import compare
+from stormbo.experiments import compare
 
 
 def main() -> None:

@@ -5,7 +5,7 @@
 At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
 ``BayesianOptimization.propose`` (model fit, then ``optimize_acqf`` of LogEI with its default
 restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
-with one gamma simulation (``stormbo.envs.simulation.run``, in this process), on one torch
+with one gamma simulation (``stormbo.engine.run.run``, in this process), on one torch
 thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
 (``composite=True``: the default with 128 MC samples, its joint fit to convergence, 256 MC
 samples (the default before), with constraints) BO against the scalar GP on the logs of ``results/ab-joint``, and the default's
@@ -19,11 +19,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from outcome_transform import samples  # benchmarks/ is on sys.path when run as a script
-from stormbo.envs import Epsilon, Gamma
-from stormbo.envs.simulation import run
+
+from stormbo.engine.run import run
 from stormbo.optim.bo import BayesianOptimization
+from stormbo.scenarios import Epsilon, Gamma
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,7 +73,7 @@ def composite_cost(repeats: int, sim: float) -> None:
     constraints (capped as the default, or fitted to the end)."""
     import pandas as pd
 
-    from stormbo.envs import make_env
+    from stormbo.scenarios import make_env
 
     for name in ("gamma", "epsilon"):
         runs = [ROOT / "results" / "ab-joint" / name / v / "seed-0" for v in ("constrained", "composite")]

@@ -23,9 +23,9 @@ import pandas as pd
 import torch
 from scipy.stats import spearmanr
 
-from stormbo.envs import Epsilon, Gamma
 from stormbo.models import HomoscedasticGP
 from stormbo.optim.bo import TRANSFORMS
+from stormbo.scenarios import Epsilon, Gamma
 
 CACHE = Path(__file__).with_name("cache")
 

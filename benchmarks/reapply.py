@@ -19,8 +19,8 @@ import time
 import numpy as np
 from swmm.toolkit import solver
 
-from stormbo.envs import Beta, Gamma
-from stormbo.envs.simulation import run
+from stormbo.engine.run import run
+from stormbo.scenarios import Beta, Gamma
 
 
 def main():

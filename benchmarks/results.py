@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stormbo.benchmark import summarize
+from stormbo.experiments import summarize
 from stormbo.optim import OPTIMIZERS
 
 PAPER = {  # Table 1 of the paper: mean and std of the best after 30 simulations, 30 seeds
@@ -287,7 +287,7 @@ def save_convergence(histories: dict, title: str, name: str, references: tuple[f
 def uq_section(root: Path) -> str:
     """The storm-ensemble experiment of ``stormbo uq --out ROOT``: its metrics against the
     targets of the UQ issue, where each sampling covers the grid, and the recommendation."""
-    from stormbo.uq import read_uq
+    from stormbo.experiments.uq import read_uq
 
     result = read_uq(root)
     m = result.metrics.set_index(["model", "sampling"])
@@ -403,9 +403,9 @@ def control_figure(root: Path, scenario: str, policies: list[str], references: l
 
 
 def risk_section(root: Path) -> str:
-    """The risk-aware experiment of ``benchmarks/risk.py --out ROOT``: each scenario's table."""
+    """The risk-aware experiment of ``python -m stormbo.experiments.risk --out ROOT``: each scenario's table."""
     lines = ["## Risk-aware decisions over a storm ensemble", "",
-             "`python benchmarks/risk.py theta` / `gamma` (resumable): each approach's recommended decision "
+             "`python -m stormbo.experiments.risk theta` / `gamma` (resumable): each approach's recommended decision "
              "simulated under every storm of the ensemble (`evaluate_storms`), its empirical CVaR_0.9 and the "
              "storms under which it meets the objective.", ""]
     for summary in sorted(root.glob("*/summary.md")):
@@ -423,7 +423,7 @@ def main() -> None:
           "uncertainty under a storm ensemble\n")
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "
           "`stormbo uq --out results/uq`, then "
-          "`benchmarks/control.py`, `benchmarks/risk.py theta` and `gamma`, then "
+          "`benchmarks/control.py`, `python -m stormbo.experiments.risk theta` and `gamma`, then "
           "`python benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk "
           "> docs/results.md`). "
           "Every number and every sentence below is computed from the runs. The performance is the best "

@@ -17,7 +17,7 @@ import argparse
 
 import numpy as np
 
-from stormbo.envs import Theta
+from stormbo.scenarios import Theta
 
 
 def main() -> None:

@@ -18,12 +18,12 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 from swmm.toolkit import solver
 
-from stormbo.envs import Beta
+from stormbo.scenarios import Beta
 
 
 def warm() -> int:
     """Run in a worker: import the simulation side, so the timed runs find it loaded."""
-    import stormbo.envs.simulation  # noqa: F401
+    import stormbo.engine.run  # noqa: F401
 
     return os.getpid()
 

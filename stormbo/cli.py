@@ -141,7 +141,7 @@ def scenarios_command(args: argparse.Namespace) -> int:
     controls, fixed settings and objective."""
     import inspect
 
-    from stormbo.envs import SCENARIOS
+    from stormbo.scenarios import SCENARIOS
 
     for name, cls in SCENARIOS.items():
         env = cls()
@@ -246,7 +246,7 @@ def optimize_command(args: argparse.Namespace) -> int:
 def _make_env(scenario: str, policy: str | None, **options):
     """The scenario's (or problem file's) env, under ``policy`` (a name of
     ``stormbo.control.POLICIES``) when given."""
-    from stormbo.envs import make_env
+    from stormbo.scenarios import make_env
 
     if policy is None:
         return make_env(scenario, **options)
@@ -287,10 +287,10 @@ def _recommendation(env, result) -> str | None:
 
 
 def compare_command(args: argparse.Namespace) -> int:
-    """``stormbo compare``: :func:`stormbo.benchmark.compare`, then its table."""
+    """``stormbo compare``: :func:`stormbo.experiments.compare`, then its table."""
     from pathlib import Path
 
-    from stormbo.benchmark import compare
+    from stormbo.experiments import compare
 
     optimizers = [o.strip() for o in args.optimizers.split(",") if o.strip()]
     evaluations, _ = compare(args.scenario, optimizers, args.seeds, args.budget,
@@ -305,12 +305,12 @@ def compare_command(args: argparse.Namespace) -> int:
 
 
 def uq_command(args: argparse.Namespace) -> int:
-    """``stormbo uq``: the storm-ensemble experiment (:func:`stormbo.uq.run_uq`)."""
+    """``stormbo uq``: the storm-ensemble experiment (:func:`stormbo.experiments.uq.run_uq`)."""
     import time
     from pathlib import Path
 
-    from stormbo.envs import UncertainTheta
-    from stormbo.uq import UQConfig, run_uq
+    from stormbo.experiments.uq import UQConfig, run_uq
+    from stormbo.scenarios import UncertainTheta
 
     one_torch_thread()
 

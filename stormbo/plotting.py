@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 
-from stormbo.envs.objectives import FlowExceedance, LoadingExceedance
+from stormbo.objectives import FlowExceedance, LoadingExceedance
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -108,54 +108,5 @@ def plot_convergence(histories: dict[str, list[pd.DataFrame]], title: str = "", 
     ax.set_ylabel("best performance so far (lower is better)")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-if TYPE_CHECKING:  # pragma: no cover
-    from stormbo.uq import UQResult
-
-
-def plot_uq(result: UQResult) -> Figure:
-    r"""The paper's Fig. 6: one row per model, columns uniform and BO sampling; each panel
-    the empirical band (mean +- 1.96 std over the storms) against the model's 95%
-    predictive band and mean, with the samples.
-
-    Args:
-        result: A :class:`~stormbo.uq.UQResult` (of :func:`~stormbo.uq.run_uq` or
-            :func:`~stormbo.uq.read_uq`).
-
-    Returns:
-        The matplotlib Figure.
-    """
-    from stormbo.uq.metrics import Z95
-
-    models = list(dict.fromkeys(m for m, _ in result.predictions))
-    samplings = ("uniform", "bo")
-    fig, axes = plt.subplots(len(models), 2, figsize=(11, 3.5 * len(models)), sharex=True, sharey=True,
-                             squeeze=False)
-    emp = result.empirical
-    metrics = result.metrics.set_index(["model", "sampling"])
-    titles, colors = {"gp": "GP", "mlhgp": "MLH-GP"}, {"gp": "0.45", "mlhgp": "C0"}
-    for r, name in enumerate(models):
-        title, color = titles.get(name, name), colors.get(name, "C2")
-        for c, sampling in enumerate(samplings):
-            ax = axes[r][c]
-            pred = result.predictions[(name, sampling)]
-            ax.fill_between(emp["valve"], emp["mean"] - Z95 * emp["std"], emp["mean"] + Z95 * emp["std"],
-                            color="C1", alpha=0.35, lw=0, label="empirical (mean ± 1.96 std)")
-            ax.fill_between(pred["valve"], pred["mean"] - Z95 * pred["std"], pred["mean"] + Z95 * pred["std"],
-                            color=color, alpha=0.3, lw=0, label=f"{title} 95% predictive")
-            ax.plot(pred["valve"], pred["mean"], color=color, lw=1.2, label=f"{title} mean")
-            s = result.samples[sampling]
-            ax.plot(s["valve"], s["y"], ".", color="C3", ms=3, alpha=0.6, label=f"{len(s)} samples")
-            m = metrics.loc[(name, sampling)]
-            ax.set_title(f"{title}, {sampling} sampling: std error {m['std_error']:.2f}, "
-                         f"coverage {m['coverage95']:.2f}", fontsize=9)
-            if r == len(models) - 1:
-                ax.set_xlabel("valve opening of P1")
-            if c == 0:
-                ax.set_ylabel("performance exp(F/I + E/I)")
-            ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig

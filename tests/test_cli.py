@@ -14,9 +14,9 @@ import torch
 from torch.quasirandom import SobolEngine
 
 from stormbo.cli import _recommendation, main
-from stormbo.envs import SCENARIOS, Theta
 from stormbo.optim import RandomSearch
-from tests.envs.conftest import oracle
+from stormbo.scenarios import SCENARIOS, Theta
+from tests.oracles import oracle
 
 THETA_TOML = (Path(__file__).resolve().parents[1] / "examples" / "theta.toml").read_text()
 

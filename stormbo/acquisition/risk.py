@@ -4,9 +4,8 @@ Each of ``n_w`` storms has probability ``1 / n_w``; larger performance is worse.
 :func:`risk_weights` writes every measure as a weighted sum of the storms' outcomes
 (CVaR: the mean of the worst ``1 - alpha`` of the mass, Rockafellar-Uryasev; VaR: the
 ``alpha`` quantile; the mean; the worst case), :class:`RiskMeasure` applies it to a
-model's posterior samples (BoTorch's ``RiskMeasureMCObjective``), and :class:`OverStorms`
-gives a model fitted on (decision, storm features) its posterior at a decision under every
-storm (BoTorch's ``AppendFeatures``). Used by :class:`~stormbo.optim.risk_bo.RiskAwareBO`.
+model's posterior samples (BoTorch's ``RiskMeasureMCObjective``) of a model over every
+storm (:class:`stormbo.models.over_storms.OverStorms`). Used by :class:`~stormbo.optim.risk_bo.RiskAwareBO`.
 
 Why not BoTorch's ``CVaR`` / ``VaR``: they average the ``n_w - ceil(n_w alpha) + 1`` lowest
 samples, three of 20 storms at ``alpha = 0.9``, where the tail of mass 0.1 holds two (and
@@ -24,13 +23,10 @@ from typing import Any, Iterator
 import numpy as np
 import torch
 from botorch.acquisition.risk_measures import RiskMeasureMCObjective
-from botorch.models.model import Model
-from botorch.models.transforms.input import AppendFeatures
-from botorch.posteriors import Posterior
 from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 
-__all__ = ["RISKS", "OverStorms", "RiskMeasure", "empirical_risk", "quiet_jitter", "risk_weights", "transform",
+__all__ = ["RISKS", "RiskMeasure", "empirical_risk", "quiet_jitter", "risk_weights", "transform",
            "untransform"]
 
 #: The risk measures by name (lower is better: they read the upper tail of the performance).
@@ -126,30 +122,6 @@ def transform(y: np.ndarray, name: str) -> np.ndarray:
 def untransform(z: Tensor, name: str) -> Tensor:
     """The inverse of :func:`transform` (``sign(z) expm1(|z|)`` for ``"log"``)."""
     return torch.sign(z) * torch.expm1(torch.abs(z)) if name == "log" else z
-
-
-class OverStorms(Model):
-    r"""The fitted model's posterior at a decision taken at every storm: ``batch x q x d``
-    inputs become ``batch x (q * n_w) x (d + p)`` by BoTorch's ``AppendFeatures``."""
-
-    def __init__(self, model: Model, features: Tensor) -> None:
-        super().__init__()
-        self.model = model
-        self.append = AppendFeatures(feature_set=features)
-        self.append.eval()
-
-    @property
-    def num_outputs(self) -> int:
-        return 1
-
-    @property
-    def batch_shape(self) -> torch.Size:
-        return self.model.batch_shape
-
-    def posterior(self, X: Tensor, output_indices: Any = None, observation_noise: bool = False,
-                  posterior_transform: Any = None, **kwargs: Any) -> Posterior:
-        return self.model.posterior(self.append(X), observation_noise=observation_noise,
-                                    posterior_transform=posterior_transform)
 
 
 @contextlib.contextmanager

@@ -12,17 +12,17 @@ Built in: :class:`Static` (``controls=[...]``: settings held, the paper's strate
 :class:`Schedule` (piecewise constant over equal time windows), :class:`DepthRule` (two
 openings per link around a depth threshold at its sensor); write your own rule by
 subclassing :class:`Policy`. The timing (when ``act`` is called and on what) is
-:class:`Policy`'s docstring; the loop that runs it is :mod:`stormbo.envs.closed_loop`.
+:class:`Policy`'s docstring; the loop that runs it is :mod:`stormbo.engine.closed_loop`.
 
 Torch-free and picklable: policies run inside the worker processes that run SWMM.
 """
 
-from stormbo.control.base import Observation, Policy, Static
-from stormbo.control.depth_rule import DepthRule
-from stormbo.control.schedule import Schedule
 from stormbo.control.constant_flow import ConstantFlow
+from stormbo.control.depth_rule import DepthRule
 from stormbo.control.equal_filling import EqualFilling
 from stormbo.control.registry import POLICIES, make_policy, with_policy
+from stormbo.control.schedule import Schedule
+from stormbo.engine.policy import Observation, Policy, Static
 
 __all__ = ["Observation", "Policy", "Static", "Schedule", "DepthRule", "ConstantFlow", "EqualFilling",
            "POLICIES", "make_policy", "with_policy"]

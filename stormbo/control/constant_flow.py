@@ -32,8 +32,8 @@ from typing import Sequence
 
 import numpy as np
 
-from stormbo.control.base import Policy
-from stormbo.envs.inp import read_network, sections, tokens
+from stormbo.engine.inp import read_network, sections, tokens
+from stormbo.engine.policy import Policy
 
 __all__ = ["ConstantFlow", "EPSILON_DAMS", "weir_geometry"]
 
@@ -57,7 +57,7 @@ def weir_geometry(inp: str | os.PathLike, weirs: Sequence[str]) -> tuple[list[st
         ValueError: A link that is missing or not a weir, an upstream node that is not a
             junction or storage unit, ``LINK_OFFSETS ELEVATION``, or a zero height.
     """
-    from stormbo.envs.simulation import resolve_inp  # torch-free; resolves "pystorms:NAME"
+    from stormbo.engine.inp import resolve_inp  # torch-free; resolves "pystorms:NAME"
 
     path = resolve_inp(str(inp))
     network = read_network(path)

@@ -6,10 +6,10 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from stormbo.control.base import Policy
+from stormbo.engine.policy import Policy
 
 if TYPE_CHECKING:  # pragma: no cover
-    from stormbo.envs.closed_loop import RunInfo
+    from stormbo.engine.closed_loop import RunInfo
 
 __all__ = ["DepthRule"]
 

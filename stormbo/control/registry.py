@@ -2,7 +2,7 @@ r"""The policies by name (``POLICIES``), for a network and its controlled links,
 :func:`with_policy`: a static env (a scenario, a problem file) turned into the same
 problem under a policy.
 
-    >>> from stormbo.envs import Epsilon
+    >>> from stormbo.scenarios import Epsilon
     >>> env = with_policy(Epsilon(), "constant-flow")    # epsilon's objective, 11 heads to tune
     >>> env.policy
     ConstantFlow(controls=['ISD001', ..., 'ISD011'], heads=(0.5, 5), min_setting=0.09, control_step=300)
@@ -14,11 +14,11 @@ import inspect
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-from stormbo.control.base import Policy, Static
 from stormbo.control.constant_flow import EPSILON_DAMS, ConstantFlow
 from stormbo.control.depth_rule import DepthRule
 from stormbo.control.equal_filling import EPSILON_FEEDBACK, EqualFilling
 from stormbo.control.schedule import Schedule
+from stormbo.engine.policy import Policy, Static
 
 if TYPE_CHECKING:  # pragma: no cover
     from stormbo.envs.swmm import SWMMEnv
@@ -30,8 +30,7 @@ PolicyFactory = Callable[..., Policy]
 
 
 def _upstream(inp: str, controls: Sequence[str]) -> list[str]:
-    from stormbo.envs.inp import read_network
-    from stormbo.envs.simulation import resolve_inp
+    from stormbo.engine.inp import read_network, resolve_inp
 
     network = read_network(resolve_inp(inp))
     missing = [c for c in controls if c not in network.link_nodes]
@@ -41,7 +40,7 @@ def _upstream(inp: str, controls: Sequence[str]) -> list[str]:
 
 
 def _is_epsilon(inp: str, controls: Sequence[str]) -> bool:
-    from stormbo.envs.simulation import resolve_inp
+    from stormbo.engine.inp import resolve_inp
 
     try:
         same = Path(resolve_inp(inp)).resolve() == Path(resolve_inp("pystorms:epsilon")).resolve()

@@ -6,10 +6,11 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from stormbo.control.base import Policy
+from stormbo.engine.policy import Policy
+from stormbo.validation import integer
 
 if TYPE_CHECKING:  # pragma: no cover
-    from stormbo.envs.closed_loop import RunInfo
+    from stormbo.engine.closed_loop import RunInfo
 
 __all__ = ["Schedule"]
 
@@ -38,8 +39,7 @@ class Schedule(Policy):
         if isinstance(controls, str):
             controls = [controls]
         self.controls = tuple(str(c) for c in controls)
-        if isinstance(windows, bool) or not isinstance(windows, (int, np.integer)) or windows < 1:
-            raise ValueError(f"Schedule: windows must be a positive integer, got {windows!r}")
+        integer(windows, "Schedule: windows")
         self.windows = int(windows)
         self.observe = ()
         self.n_params = self.windows * len(self.controls)

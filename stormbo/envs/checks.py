@@ -5,12 +5,14 @@ settings SWMM would override (``[CONTROLS]`` rules, pump start-up/shut-off depth
 from __future__ import annotations
 
 import math
+import sys
 from typing import Sequence
 
 import numpy as np
 
-from stormbo.envs.objectives import Reading
-from stormbo.envs.simulation import QUANTITIES
+from stormbo.engine.readings import QUANTITIES
+from stormbo.objectives import Reading
+from stormbo.validation import integer
 
 SETTABLE = ("orifice", "weir", "pump", "outlet")
 
@@ -19,8 +21,7 @@ def check_policy(policy, control_step, held: bool) -> float:
     """The policy's shape (before any run), and the control step in seconds."""
     name = policy.name
     n = policy.n_params
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-        raise ValueError(f"policy {name}: n_params must be a non-negative integer, got {n!r}")
+    integer(n, f"policy {name}: n_params", low=0)
     for o in policy.observe:
         if not isinstance(o, tuple) or len(o) not in (3, 4) or not all(isinstance(v, str) for v in o):
             raise ValueError(f"policy {name}: observe holds (kind, id, quantity) tuples of strings "
@@ -96,3 +97,45 @@ def check_reading(network, reading: Reading, where: str):
         )
     if reading.quantity == "pollutant" and reading.pollutant not in network.pollutants:
         raise ValueError(f"unknown pollutant {reading.pollutant!r}: {where} has {network.pollutants}")
+
+
+def check_decisions(X, dim: int, controls: Sequence[str] | None, name: str, policy: str) -> np.ndarray:
+    r"""Decisions as an ``n x d`` float64 array, or a ``ValueError`` naming the problem (rank,
+    width, NaN/inf, a value outside [0, 1]) before any simulation.
+
+    Args:
+        X: ``n x d`` (or ``d``) array, list or tensor.
+        dim: The decision's width ``d``.
+        controls: The ``d`` controlled links, or None for a policy's parameters.
+        name: The env's name, for messages.
+        policy: The policy's name, for messages.
+    """
+    x = _as_array(X)
+    if x.ndim == 1:
+        x = x[None, :]
+    if x.ndim != 2:
+        raise ValueError(f"X must be n x d or d, got an array of shape {tuple(x.shape)}")
+    if x.shape[1] != dim:
+        if controls is None:
+            raise ValueError(f"X has {x.shape[1]} columns but the policy {policy} of {name} has {dim} parameters")
+        raise ValueError(f"X has {x.shape[1]} columns but {name} has {dim} controls {controls}")
+    bad = ~np.isfinite(x)
+    if bad.any():
+        rows = sorted(set(np.nonzero(bad)[0].tolist()))
+        raise ValueError(f"X has NaN or inf values in rows {rows}")
+    outside = (x < 0.0) | (x > 1.0)
+    if outside.any():
+        i, j = (int(v) for v in np.argwhere(outside)[0])
+        what = f"control {controls[j]!r}" if controls is not None else f"parameter {j} of the policy {policy}"
+        raise ValueError(f"X[{i}, {j}] = {float(x[i, j])!r} is outside the bounds [0, 1] of {what}")
+    return x
+
+
+def _as_array(X) -> np.ndarray:
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(X, torch.Tensor):
+        X = X.detach().cpu().to(torch.double).numpy()
+    try:
+        return np.asarray(X, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"X must be numeric, n x d or d: {exc}") from None

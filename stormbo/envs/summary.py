@@ -14,12 +14,12 @@ only. Flows are in the model's flow units, volumes in m3 and loads in kg.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Iterator
+from typing import Any, Iterator
 
 import numpy as np
 import pandas as pd
 
-from stormbo.envs.objectives import (
+from stormbo.objectives import (
     Exp,
     FloodedVolume,
     Flooding,
@@ -31,14 +31,11 @@ from stormbo.envs.objectives import (
     VolumeExceedance,
 )
 
-if TYPE_CHECKING:  # pragma: no cover
-    from stormbo.envs.swmm import SWMMEnv
-
 __all__ = ["summarize", "TOTAL_ABOVE"]
 
 #: Terms on a link's flow above a threshold, and terms on a node's overflow (per step or
 #: time-weighted: the summary is in volumes either way). :class:`LoadingExceedance` covers
-#: :class:`~stormbo.envs.objectives.MassExceedance`, its time-weighted subclass.
+#: :class:`~stormbo.objectives.MassExceedance`, its time-weighted subclass.
 _FLOWS = (FlowExceedance, VolumeExceedance)
 _FLOODS = (Flooding, FloodedVolume)
 
@@ -47,7 +44,7 @@ _FLOODS = (Flooding, FloodedVolume)
 TOTAL_ABOVE = "volume above the thresholds (m3)"
 
 
-def summarize(env: SWMMEnv, frame: pd.DataFrame) -> pd.Series:
+def summarize(env: Any, frame: pd.DataFrame) -> pd.Series:
     r"""Peaks, volumes above the thresholds and flooded volumes of one simulation.
 
     One group of rows per term of the objective (terms inside :class:`Exp` and

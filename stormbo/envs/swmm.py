@@ -15,28 +15,32 @@ global state), by default on a pool the env owns; any ``concurrent.futures.Execu
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import os
-import sys
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stormbo.envs.checks import check_fixed, check_overridden, check_policy, check_reading, check_settable
-from stormbo.envs.inp import private_copy, read_network, set_option
-from stormbo.envs.pool import INLINE, broken, exit_with_parent
-from stormbo.envs.objectives import Objective, Reading
-from stormbo.envs.simulation import Result, SimulationError, Task, check_inp, resolve_inp, run
+from stormbo.engine.inp import private_copy, read_network, resolve_inp, set_option
+from stormbo.engine.policy import Policy, Static
+from stormbo.engine.pool import Workers, run_tasks
+from stormbo.engine.run import Result, Task, check_inp
+from stormbo.envs.checks import (
+    check_decisions,
+    check_fixed,
+    check_overridden,
+    check_policy,
+    check_reading,
+    check_settable,
+)
+from stormbo.objectives import Objective, Reading
+from stormbo.validation import integer
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
     import torch
-
-    from stormbo.control.base import Policy
 
 #: ``callback(row, value, seconds)``, called as each simulation of a batch finishes.
 Callback = Callable[[int, float, float], None]
@@ -47,7 +51,7 @@ class SWMMEnv:
 
     Example:
         >>> from stormbo.envs import SWMMEnv
-        >>> from stormbo.envs.objectives import FlowExceedance, Flooding
+        >>> from stormbo.objectives import FlowExceedance, Flooding
         >>> env = SWMMEnv("my.inp", controls=["OR1", "OR2"],
         ...               objective=FlowExceedance("C5", 2.0) + Flooding("J3", 1e3))
         >>> Y = env(torch.rand(8, 2, dtype=torch.double))  # 8 x 1, lower is better
@@ -58,7 +62,7 @@ class SWMMEnv:
         controls: Ids of the controlled links (orifices, weirs, pumps, outlets); the
             decision has one setting in [0, 1] for each, in this order, held for the whole
             run: ``policy=Static(controls)``. Give ``controls`` or ``policy``, not both.
-        objective: A sum of terms from :mod:`stormbo.envs.objectives`; lower is better.
+        objective: A sum of terms from :mod:`stormbo.objectives`; lower is better.
             ``SWMMEnv(inp, objective, policy=...)`` also works (the second argument is
             then the objective).
         fixed: ``{link id: setting}`` held for other links (e.g. valves left fully open).
@@ -69,9 +73,8 @@ class SWMMEnv:
             0 runs the simulations in this process, one after another (e.g. inside a Dask
             worker, which is itself one process per simulation).
         threads: SWMM's ``THREADS`` for the runs (default 1: the env runs one simulation per
-            process, several in parallel, where more threads only compete for the cores:
-            beta's file asks for 4, and 2 evaluations on 2 workers took 106 s against 10.3 s
-            with 1, the same values); ``None`` keeps the file's own. When it
+            process, several in parallel, where more threads only compete for the cores;
+            ``benchmarks/threads.py`` measures it); ``None`` keeps the file's own. When it
             differs from the file's, the runs use a private copy with ``THREADS`` set
             (``self.inp`` stays the file you gave, ``self.run_inp`` is the copy).
         policy: A :class:`stormbo.control.Policy` that sets its links during the run
@@ -114,8 +117,6 @@ class SWMMEnv:
         overridden: str | None = None,
         continuity_threshold: float = 10.0,
     ):
-        from stormbo.control.base import Policy, Static  # lazy: stormbo.control may import stormbo.envs
-
         if isinstance(controls, Objective) and objective is None:  # SWMMEnv(inp, objective, policy=...)
             controls, objective = None, controls
         if policy is None:
@@ -137,8 +138,7 @@ class SWMMEnv:
             raise FileNotFoundError(f"SWMM input file not found: {path}")
         network = read_network(path)
         self.network = network
-        if threads is not None and (not isinstance(threads, int) or threads < 1):
-            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        threads = integer(threads, "threads", none=True)
         self.run_inp = self.inp  #: what the runs read: the file, or a private copy with THREADS set
         if threads is not None and network.threads != threads:
             self.run_inp = private_copy(self.inp, lambda lines: set_option(lines, "THREADS", str(threads)), self)
@@ -151,7 +151,7 @@ class SWMMEnv:
             raise ValueError(f"controls has repeated links: {list(self.controls)}")
         self.fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
         if not isinstance(objective, Objective):
-            raise TypeError(f"objective must be built from stormbo.envs.objectives terms, got {type(objective).__name__}")
+            raise TypeError(f"objective must be built from stormbo.objectives terms, got {type(objective).__name__}")
         self.objective = objective
         if record is None:
             basins = [network.link_nodes[c][0] for c in self.controls if c in network.link_nodes]
@@ -175,10 +175,9 @@ class SWMMEnv:
             raise ValueError(f"continuity_threshold must be a percentage >= 0, got {continuity_threshold!r}")
         self.continuity_threshold = float(continuity_threshold)
         self.name = name or path.stem
-        if max_workers is not None and (not isinstance(max_workers, int) or max_workers < 0):
-            raise ValueError(f"max_workers must be a non-negative integer, got {max_workers!r}")
+        max_workers = integer(max_workers, "max_workers", low=0, none=True)
         self.max_workers = (os.cpu_count() or 1) if max_workers is None else max_workers
-        self._pool: ProcessPoolExecutor | None = None
+        self._workers = Workers(self.max_workers)  #: the env's own worker processes
 
     # --- the call contract ---------------------------------------------------------------
 
@@ -236,7 +235,7 @@ class SWMMEnv:
                result_callback: Callable[[int, Result], None] | None = None) -> np.ndarray:
         """Like :meth:`evaluate`, as an ``n`` numpy array (no torch needed).
         ``result_callback(i, result)``, if given, receives each row's whole
-        :class:`~stormbo.envs.simulation.Result` (its continuity errors too) as it finishes."""
+        :class:`~stormbo.engine.run.Result` (its continuity errors too) as it finishes."""
         x = self.check(X)
         def report(i: int, r: Result) -> None:
             if callback is not None:
@@ -283,28 +282,8 @@ class SWMMEnv:
         Raises:
             ValueError: naming the problem: rank, width, NaN/inf, or a value outside [0, 1].
         """
-        x = _as_array(X)
-        if x.ndim == 1:
-            x = x[None, :]
-        if x.ndim != 2:
-            raise ValueError(f"X must be n x d or d, got an array of shape {tuple(x.shape)}")
-        if x.shape[1] != self.dim:
-            if not self.held:
-                raise ValueError(f"X has {x.shape[1]} columns but the policy {self.policy.name} of {self.name} "
-                                 f"has {self.dim} parameters")
-            raise ValueError(
-                f"X has {x.shape[1]} columns but {self.name} has {self.dim} controls {list(self.controls)}"
-            )
-        bad = ~np.isfinite(x)
-        if bad.any():
-            rows = sorted(set(np.nonzero(bad)[0].tolist()))
-            raise ValueError(f"X has NaN or inf values in rows {rows}")
-        outside = (x < 0.0) | (x > 1.0)
-        if outside.any():
-            i, j = (int(v) for v in np.argwhere(outside)[0])
-            what = f"control {self.controls[j]!r}" if self.held else f"parameter {j} of the policy {self.policy.name}"
-            raise ValueError(f"X[{i}, {j}] = {float(x[i, j])!r} is outside the bounds [0, 1] of {what}")
-        return x
+        names = list(self.controls) if self.held else None
+        return check_decisions(X, self.dim, names, self.name, self.policy.name)
 
     # --- one decision in detail -------------------------------------------------------------
 
@@ -403,60 +382,13 @@ class SWMMEnv:
             return []
         if self.reapply:  # hold the decision against SWMM's own switching (see ``overridden``)
             tasks = [dataclasses.replace(t, reapply=True) for t in tasks]
-        own = executor is None
-        pool = self._own_pool() if own else executor
-        futures = {pool.submit(run, task): i for i, task in enumerate(tasks)}
-        results, completed, failures, broken = [None] * len(tasks), {}, [], False
-        for future in as_completed(futures):
-            i = futures[future]
-            try:
-                results[i] = future.result()
-            except BrokenProcessPool:
-                broken = True
-                failures.append((i, SimulationError(
-                    f"a worker process died while simulating {tasks[i].settings}; "
-                    "the pool was discarded and the next call starts a new one")))
-            except SimulationError as exc:
-                failures.append((i, exc))
-            except Exception as exc:  # e.g. a Dask worker lost for good
-                failures.append((i, SimulationError(
-                    f"simulating {tasks[i].settings} failed: {type(exc).__name__}: {exc}")))
-            else:
-                completed[i] = results[i].value
-                if callback is not None:
-                    callback(i, results[i])
-        if failures:
-            if own and broken:
-                self._discard_pool()
-            i, exc = min(failures, key=lambda f: f[0])
-            exc.settings = tasks[i].settings
-            exc.row = i
-            exc.completed = completed
-            raise exc
-        return results
-
-    def _own_pool(self) -> Executor:
-        if self.max_workers == 0:
-            return INLINE
-        if self._pool is None or broken(self._pool):
-            self._discard_pool()
-            # spawn: workers never inherit the parent's torch threads or SWMM state.
-            self._pool = ProcessPoolExecutor(
-                max_workers=self.max_workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=exit_with_parent, initargs=(os.getpid(),),
-            )
-        return self._pool
-
-    def _discard_pool(self):
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
+        if executor is not None:
+            return run_tasks(tasks, executor, callback)
+        return run_tasks(tasks, self._workers.executor(), callback, self._workers)
 
     def close(self) -> None:
         """Stop the env's worker processes (a later call starts new ones)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        self._workers.close()
 
     def __enter__(self) -> SWMMEnv:
         return self
@@ -464,22 +396,7 @@ class SWMMEnv:
     def __exit__(self, *exc):
         self.close()
 
-    def __getstate__(self):  # an env travels to other processes without its pool
-        state = dict(self.__dict__)
-        state["_pool"] = None
-        return state
-
     def __repr__(self) -> str:
         if not self.held:
             return f"{type(self).__name__}(name={self.name!r}, policy={self.policy!r})"
         return f"{type(self).__name__}(name={self.name!r}, controls={list(self.controls)})"
-
-
-def _as_array(X) -> np.ndarray:
-    torch = sys.modules.get("torch")
-    if torch is not None and isinstance(X, torch.Tensor):
-        X = X.detach().cpu().to(torch.double).numpy()
-    try:
-        return np.asarray(X, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"X must be numeric, n x d or d: {exc}") from None

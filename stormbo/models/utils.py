@@ -23,10 +23,10 @@ from botorch.exceptions.warnings import OptimizationWarning
 from botorch.models import SingleTaskGP
 from botorch.models.transforms.input import InputTransform, Normalize, Warp
 from botorch.models.transforms.outcome import Standardize
+from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
 from botorch.optim.fit import fit_gpytorch_mll_scipy
 from botorch.posteriors import GPyTorchPosterior, Posterior
 from gpytorch.constraints import GreaterThan
-from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
 from gpytorch.kernels import Kernel, RBFKernel, ScaleKernel
 from gpytorch.likelihoods import Likelihood
 from gpytorch.means import ConstantMean
@@ -207,7 +207,7 @@ def jitter_context(value: float | None) -> Iterator[None]:
 def torch_threads(n: int = 1) -> Iterator[None]:
     r"""Run the block on ``n`` torch intra-op threads, restoring the caller's number after.
 
-    The batched multi-output GP of composite BO (:mod:`stormbo.optim.composite`) is 3-4x
+    The batched multi-output GP of composite BO (:mod:`stormbo.models.composite`) is 3-4x
     slower per BO iteration on 2 threads than on 1 for its small matrices (gamma 2.2 s
     against 0.71 s, epsilon 11.0 against 2.5 s, quiet 2-core machine, ``benchmarks/optim.py
     --threads``); the CLI and the harness's workers already fit on one.

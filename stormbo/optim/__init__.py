@@ -1,6 +1,7 @@
 r"""Optimizers behind one interface: ``Optimizer(objective, budget, seed, ...).run()``."""
 
-from stormbo.optim.base import BatchObjective, Objective, Optimizer, TermObjective
+from stormbo.optim.base import Optimizer
+from stormbo.optim.objective import BatchObjective, Objective, TermObjective
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
 from stormbo.optim.log import ResumeError
 from stormbo.optim.ga import GeneticAlgorithm

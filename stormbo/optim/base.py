@@ -5,84 +5,27 @@ Every optimizer (:class:`~stormbo.optim.bo.BayesianOptimization`,
 :class:`~stormbo.optim.optuna_samplers.TPE`, the peers) subclasses :class:`Optimizer`: it
 proposes decisions in ``_optimize`` and hands them to the one evaluation path,
 :class:`~stormbo.optim.evaluations.Evaluations` (bounds, budget, persistence, replay on resume).
-
-The objective is anything that follows :class:`Objective`: a callable ``n x d -> n x 1``
-with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and so does a
-plain function with ``f.bounds = ...``. An objective that also has the method of
-:class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
-evaluations persisted one by one as they finish; one that is a known sum of terms
-(:class:`TermObjective`) has each term of each evaluation recorded, and the continuous
-proxies of its constraint terms (:class:`ConstrainedObjective`).
+What the objective must offer is :mod:`stormbo.optim.objective`.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
 from stormbo.optim.log import environment
-
-
-@runtime_checkable
-class Objective(Protocol):
-    r"""What an optimizer needs of the objective (lower is better).
-
-    Attributes:
-        bounds: ``2 x d`` tensor or array of lower and upper bounds.
-    """
-
-    bounds: Any
-
-    def __call__(self, X: Any) -> Any:
-        r"""``n x d`` double tensor in, ``n x 1`` performance out."""
-
-
-@runtime_checkable
-class BatchObjective(Objective, Protocol):
-    r"""An :class:`Objective` that reports each row as soon as it is evaluated."""
-
-    def values(self, X: np.ndarray, callback: Callable[[int, float, float], None] | None = None) -> np.ndarray:
-        r"""``n`` performances of ``X`` (``n x d``), calling ``callback(i, value, seconds)``
-        for each row ``i`` as it finishes (in completion order)."""
-
-
-@runtime_checkable
-class TermObjective(Objective, Protocol):
-    r"""An :class:`Objective` that is a known sum of named terms (e.g. an ``SWMMEnv``).
-
-    Attributes:
-        term_names: The ``n_terms`` names of its terms.
-    """
-
-    term_names: tuple[str, ...]
-
-    def terms(self, X: Any) -> np.ndarray:
-        r"""``n x n_terms`` term values of ``X`` (``n x d``); each row sums to its value."""
-
-
-@runtime_checkable
-class ConstrainedObjective(TermObjective, Protocol):
-    r"""A :class:`TermObjective` some of whose terms are penalties for breaking a limit.
-
-    Attributes:
-        constraint_names: The ``n_constraints`` names of those terms (among ``term_names``).
-    """
-
-    constraint_names: tuple[str, ...]
-
-    def constraints(self, X: Any) -> np.ndarray:
-        r"""``n x n_constraints`` continuous proxies of the limits at ``X`` (``n x d``):
-        ``<= 0`` exactly where the term is 0."""
+from stormbo.optim.objective import Objective
+from stormbo.validation import integer
 
 
 def _policy_of(objective: Any) -> dict:
     """A closed-loop env's policy and control step, as plain data (nothing for a static one,
     so static runs keep their run.json): two policies of one width are told apart."""
-    from stormbo.control.base import Static
+    from stormbo.engine.policy import Static
 
     policy = getattr(objective, "policy", None)
     if policy is None or isinstance(policy, Static):
@@ -123,10 +66,7 @@ class Optimizer:
                  resume: bool = False, progress: bool | None = None, initial_X: Any = None):
         if not callable(objective):
             raise TypeError(f"objective must be callable (n x d -> n x 1), got {type(objective).__name__}")
-        if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
-            raise ValueError(f"budget must be a positive integer, got {budget!r}")
-        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        budget, seed = integer(budget, "budget"), integer(seed, "seed", low=0)
         self.objective = objective
         self.bounds = _bounds_of(objective)
         self.budget, self.seed = int(budget), int(seed)

@@ -43,7 +43,7 @@ objectives whose scale matters (the storm-ensemble experiment). Everything here 
 Composite (grey-box) BO, the default wherever it applies: for an objective that is a known
 sum of terms (an ``SWMMEnv``: ``term_names``; the evaluation path records each simulation's
 terms), one GP per term on ``Bilog`` of the term and the acquisition of their sum through an
-MC objective (:mod:`stormbo.optim.composite`; Astudillo & Frazier 2019). ``transform`` then
+MC objective (:mod:`stormbo.models.composite`; Astudillo & Frazier 2019). ``transform`` then
 plays no part: the sum is improved on ``-Bilog(y)``. An objective without terms (a plain
 function, a storm ensemble) gets one GP of ``-transform(y)``, as does ``composite=False``.
 
@@ -65,13 +65,20 @@ import torch
 from botorch.models.transforms.outcome import Bilog
 from torch.quasirandom import SobolEngine
 
-from stormbo.acquisition import (ACQUISITIONS, default_acquisition, make_acquisition, optimize_acquisition,
-                                 thompson_sampling)
+from stormbo.acquisition import (
+    ACQUISITIONS,
+    default_acquisition,
+    make_acquisition,
+    optimize_acquisition,
+    thompson_sampling,
+)
+from stormbo.acquisition.composite import COMPOSITE_ACQUISITIONS, composite_acquisition
 from stormbo.models import MODELS
+from stormbo.models.composite import fit_terms
 from stormbo.models.utils import jitter_context, torch_threads
 from stormbo.optim.base import Objective, Optimizer, from_unit
-from stormbo.optim.composite import COMPOSITE_ACQUISITIONS, composite_acquisition, fit_terms
 from stormbo.optim.evaluations import Evaluations, reported_terms
+from stormbo.validation import integer
 
 
 def _rank(y: np.ndarray) -> np.ndarray:
@@ -125,7 +132,7 @@ class BayesianOptimization(Optimizer):
     r"""Algorithm 1: Sobol design, then fit / acquire / evaluate until the budget.
 
     Example:
-        >>> from stormbo.envs import Gamma
+        >>> from stormbo.scenarios import Gamma
         >>> result = BayesianOptimization(Gamma(), budget=30, seed=0).run()
         >>> result.best_y, result.recommended_x
 
@@ -155,7 +162,7 @@ class BayesianOptimization(Optimizer):
             ``docs/bo_ab.md`` (gamma, 30 seeds: median best 354 against 997 for the
             prior-free fit, 22 wins of 30, Wilcoxon p = 0.0024; 31 wins, 13 losses on the
             five-problem suite); ``{"priors": None}`` is the prior-free maximum likelihood.
-        composite: Grey-box BO (:mod:`stormbo.optim.composite`): model each term of the
+        composite: Grey-box BO (:mod:`stormbo.models.composite`): model each term of the
             objective (``objective.term_names``; an ``SWMMEnv`` reports them with every
             simulation) with its own GP and acquire on their known sum (qLogEI of
             ``-Bilog(sum)``; ``acquisition`` ``logei``, ``qlogei`` or ``qlognei``,
@@ -174,7 +181,7 @@ class BayesianOptimization(Optimizer):
             uncapped fit's (gamma, 30 seeds: 28 ties, 2 losses, p = 0.18; epsilon, 10 seeds:
             3 wins, 5 losses, 2 ties, p = 0.46, medians 677 and 678).
         constraints: Composite BO with its penalties as constraints
-            (:mod:`stormbo.optim.composite`): the objective's constraint terms
+            (:mod:`stormbo.models.composite`): the objective's constraint terms
             (``objective.constraint_names``, e.g. epsilon's "node floods": 1e9 a step) are
             left out of the sum and modelled by their continuous proxies, and the
             acquisition is the constrained qLogEI of the other terms. Default False.
@@ -216,15 +223,11 @@ class BayesianOptimization(Optimizer):
             raise ValueError(f"model must be one of {list(MODELS)}, got {model!r}")
         if transform not in TRANSFORMS:
             raise ValueError(f"transform must be one of {list(TRANSFORMS)}, got {transform!r}")
-        if not isinstance(q, int) or q < 1:
-            raise ValueError(f"q must be a positive integer, got {q!r}")
+        q = integer(q, "q")
         self._n_init_default = n_init is None
         if n_init is None:
             n_init = default_n_init(self.budget)
-        elif isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or not 2 <= n_init <= self.budget:
-            raise ValueError(f"n_init (the initial Sobol design) must be an integer in [2, budget={self.budget}], "
-                             f"got {n_init!r}")
-        n_init = int(n_init)
+        n_init = integer(n_init, "n_init (the initial Sobol design)", 2, self.budget, bounds=f"[2, budget={self.budget}]")
         acquisition = (acquisition or default_acquisition(q)).lower()
         if acquisition not in ACQUISITIONS and acquisition != "ts":
             raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}, ts")
@@ -241,15 +244,9 @@ class BayesianOptimization(Optimizer):
             composite = (bool(reported_terms(objective)) and model == "gp" and acquisition in COMPOSITE_ACQUISITIONS
                          and self.deduplicate)
         self.composite = bool(composite)
-        if composite_fit_steps is not None and (isinstance(composite_fit_steps, bool)
-                                                or not isinstance(composite_fit_steps, int) or composite_fit_steps < 1):
-            raise ValueError(f"composite_fit_steps must be a positive integer or None, got {composite_fit_steps!r}")
-        self.composite_fit_steps = composite_fit_steps
-        if mc_samples is None:
-            mc_samples = 128 if self.composite else 256
-        elif isinstance(mc_samples, bool) or not isinstance(mc_samples, (int, np.integer)) or mc_samples < 1:
-            raise ValueError(f"mc_samples must be a positive integer or None, got {mc_samples!r}")
-        self.mc_samples = int(mc_samples)
+        self.composite_fit_steps = integer(composite_fit_steps, "composite_fit_steps", none=True)
+        mc_samples = integer(mc_samples, "mc_samples", none=True)
+        self.mc_samples = (128 if self.composite else 256) if mc_samples is None else mc_samples
         self.constraints = bool(constraints)
         if self.constraints and not (self.composite and getattr(objective, "constraint_names", None)):
             name = getattr(objective, "name", objective)

@@ -19,7 +19,7 @@ An optimizer (:class:`~stormbo.optim.base.Optimizer`) proposes decisions and han
   each, and proposes again only the last batch on disk, where a change of its settings or
   software shows: resuming a run of 300 simulations costs one iteration, not 60.
 
-An objective that is a known sum of terms (:class:`~stormbo.optim.base.TermObjective`:
+An objective that is a known sum of terms (:class:`~stormbo.optim.objective.TermObjective`:
 ``term_names``) also has each term of each evaluation recorded (``Evaluations.terms``,
 ``n x n_terms``, and one ``term NAME`` column each in ``evaluations.csv``, read back on
 resume): an ``SWMMEnv`` hands them over with each simulation's result (no extra
@@ -44,12 +44,12 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 import pandas as pd
 
-from stormbo.envs.simulation import SimulationError
+from stormbo.engine.errors import SimulationError
 from stormbo.optim.log import EvaluationLog, ResumeError
 from stormbo.progress import Progress
 
 if TYPE_CHECKING:
-    from stormbo.optim.base import Objective
+    from stormbo.optim.objective import Objective
 
 __all__ = ["Evaluations", "OptimizationResult", "reported_terms"]
 
@@ -126,11 +126,11 @@ class Evaluations:
         X: ``n x d`` array of the decisions evaluated so far (in evaluation order).
         y: ``n`` array of their performance.
         terms: ``n x n_terms`` array of each term's value in each evaluation, for an
-            objective made of terms (:class:`~stormbo.optim.base.TermObjective`; ``nan`` for evaluations read
+            objective made of terms (:class:`~stormbo.optim.objective.TermObjective`; ``nan`` for evaluations read
             back from a log older than the term columns), else ``n x 0``.
         term_names: The ``n_terms`` names of the columns of ``terms`` (empty without terms).
         constraints: ``n x n_constraints`` array of the proxies of the constraint terms
-            (:class:`~stormbo.optim.base.ConstrainedObjective`; ``nan`` for evaluations read back from a log
+            (:class:`~stormbo.optim.objective.ConstrainedObjective`; ``nan`` for evaluations read back from a log
             older than the constraint columns), else ``n x 0``.
         constraint_names: Their ``n_constraints`` names (empty without).
         n_simulated: How many of them were computed by the objective in this process

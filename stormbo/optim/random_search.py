@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from typing import Any
+
+import numpy as np
 
 from stormbo.optim.base import Objective, Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations
+from stormbo.validation import integer
 
 
 class RandomSearch(Optimizer):
@@ -27,10 +28,7 @@ class RandomSearch(Optimizer):
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, batch_size: int | None = None,
                  **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
-        if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer))
-                                       or batch_size < 1):
-            raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
-        self.batch_size = int(batch_size or self.budget)
+        self.batch_size = integer(batch_size, "batch_size", none=True) or self.budget
 
     accepts_initial_X = True  # the warm start first, then the stream's first rows
 

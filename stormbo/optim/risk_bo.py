@@ -3,7 +3,7 @@ measures"), on BoTorch.
 
 The performance ``f(x, w)`` of a decision ``x`` under storm ``w`` of an ensemble of ``n_w``
 storms is modelled jointly, the storm described by its features (depth, peak intensity,
-timing: :meth:`~stormbo.envs.storms.StormEnsemble.features`, scaled to [0, 1]; constant
+timing: :meth:`~stormbo.storms.ensemble.StormEnsemble.features`, scaled to [0, 1]; constant
 and collinear ones dropped), so one simulation teaches the model about every storm like it.
 What is optimized is a risk measure of ``f(x, .)`` over the ensemble, each storm of
 probability ``1 / n_w``: ``"cvar"`` (the mean of the worst ``1 - alpha`` of the storms'
@@ -25,7 +25,7 @@ One unit of budget is one simulation of one (decision, storm) pair. Each iterati
    removes the largest share ``p_k^2 sd_k^2`` of its variance. Storms that cannot be in
    the tail are never simulated for a decision, storms already known at ``x`` neither.
    ``"variance"`` (largest ``sd_k``) and ``"random"`` (uniform) are the rules to compare
-   with (``benchmarks/risk.py``).
+   with (``stormbo/experiments/risk.py``).
 
 The last ``n_verify`` simulations (default a tenth of the budget) verify instead of search:
 each iteration takes the incumbent, the evaluated decision of lowest predicted risk, and
@@ -67,10 +67,12 @@ from botorch.sampling import SobolQMCNormalSampler
 from torch.quasirandom import SobolEngine
 
 from stormbo.acquisition import optimize_acquisition
-from stormbo.acquisition.risk import RISKS, OverStorms, RiskMeasure, quiet_jitter, risk_weights, transform
+from stormbo.acquisition.risk import RISKS, RiskMeasure, quiet_jitter, risk_weights, transform
 from stormbo.models import HomoscedasticGP
+from stormbo.models.over_storms import OverStorms
 from stormbo.optim.base import Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
+from stormbo.validation import integer
 
 __all__ = ["RiskAwareBO", "RiskResult", "STORM_RULES", "storm_features", "RISKS", "RiskMeasure", "risk_weights"]
 
@@ -85,7 +87,7 @@ def storm_features(storms: Any, features: Sequence[str] | np.ndarray | None = No
     r"""The storms as model inputs: ``n_w x p`` features scaled to [0, 1], and their names.
 
     Args:
-        storms: A :class:`~stormbo.envs.storms.StormEnsemble`.
+        storms: A :class:`~stormbo.storms.ensemble.StormEnsemble`.
         features: None (default): every feature of ``storms.features()``, leaving out the
             constant ones and those affine in one kept before them (an SCS Type II ensemble
             keeps ``depth`` alone: its peaks are proportional to it); names of those features;
@@ -186,14 +188,14 @@ class RiskAwareBO(Optimizer):
     r"""BO of a risk measure of the performance over a storm ensemble (see the module).
 
     Example:
-        >>> from stormbo.envs import UncertainTheta
+        >>> from stormbo.scenarios import UncertainTheta
         >>> result = RiskAwareBO(UncertainTheta(), risk="cvar", alpha=0.9, budget=100, seed=0).run()
         >>> result.recommended_x, result.risk, result.history["storm"]
 
     Args:
         env: An env with a storm ensemble: ``env.storms`` (a ``StormEnsemble`` of at least
             two storms), ``env.storm_values(X, storms)`` and ``env.bounds`` (e.g.
-            :class:`~stormbo.envs.UncertainTheta`, ``UncertainGamma``).
+            :class:`~stormbo.scenarios.UncertainTheta`, ``UncertainGamma``).
         budget: Simulations, each one (decision, storm) pair, the initial design included.
         seed: Seed of the whole run.
         risk: ``"cvar"``, ``"var"``, ``"mean"`` or ``"worst"`` (keyword-only, as what follows;
@@ -214,7 +216,7 @@ class RiskAwareBO(Optimizer):
             an extended run verifies at the end of each budget it was run to).
         model_options: Options of :class:`~stormbo.models.HomoscedasticGP` (default
             ``{"input_warping": True}``: theta's performance falls steeply over the first
-            16% of the opening and is flat after it, see :mod:`stormbo.uq`).
+            16% of the opening and is flat after it, see :mod:`stormbo.experiments.uq`).
         **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
     """
 
@@ -259,8 +261,7 @@ class RiskAwareBO(Optimizer):
             raise ValueError(f"transform must be one of {', '.join(_TRANSFORMS)}, got {transform!r}")
         for key, value in (("q", q), ("num_restarts", num_restarts), ("raw_samples", raw_samples),
                            ("mc_samples", mc_samples)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{key} must be a positive integer, got {value!r}")
+            integer(value, key)
         super().__init__(_StormPairs(env), budget, seed, **kwargs)
         self.env, self.d = env, self.objective.d
         self.decision_bounds = self.bounds[:, :self.d]
@@ -270,16 +271,11 @@ class RiskAwareBO(Optimizer):
         self._n_init_default = n_init is None
         if n_init is None:
             n_init = min(self.budget - 1, max(5, 2 * (self.d + 1))) if self.budget > 2 else self.budget
-        elif isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or not 2 <= n_init <= self.budget:
-            raise ValueError(f"n_init must be an integer in [2, budget={self.budget}], got {n_init!r}")
-        self.n_init = int(n_init)
+        self.n_init = integer(n_init, "n_init", 2, self.budget, bounds=f"[2, budget={self.budget}]")
         self.num_restarts, self.raw_samples, self.mc_samples = int(num_restarts), int(raw_samples), int(mc_samples)
         self.q = int(q)
-        if n_verify is not None and (isinstance(n_verify, bool) or not isinstance(n_verify, (int, np.integer))
-                                     or not 0 <= n_verify <= self.budget - self.n_init):
-            raise ValueError(f"n_verify must be an integer in [0, budget - n_init = {self.budget - self.n_init}], "
-                             f"got {n_verify!r}")
-        self.n_verify_option = None if n_verify is None else int(n_verify)
+        self.n_verify_option = integer(n_verify, "n_verify", 0, self.budget - self.n_init, none=True,
+                                       bounds=f"[0, budget - n_init = {self.budget - self.n_init}]")
         self.model_options = {"input_warping": True, **(model_options or {})}
 
     @property

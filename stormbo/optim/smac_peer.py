@@ -14,10 +14,9 @@ import functools
 import tempfile
 from importlib.metadata import version
 
-import numpy as np
-
 from stormbo.optim.base import Objective, Optimizer
 from stormbo.optim.evaluations import Evaluations
+from stormbo.validation import integer
 
 
 def default_n_init(budget: int, dim: int) -> int:
@@ -50,9 +49,7 @@ class SMAC(Optimizer):
         self._n_init_default = n_init is None
         if n_init is None:
             n_init = default_n_init(self.budget, self.dim)
-        elif isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or not 1 <= n_init <= self.budget:
-            raise ValueError(f"n_init (SMAC's initial design) must be an integer in [1, budget={self.budget}], got {n_init!r}")
-        self.n_init = int(n_init)
+        self.n_init = integer(n_init, "n_init (SMAC's initial design)", 1, self.budget, bounds=f"[1, budget={self.budget}]")
 
     def config(self) -> dict:
         return {**super().config(), "n_init": self.n_init}

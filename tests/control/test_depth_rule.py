@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from stormbo.control import DepthRule
-from stormbo.envs import SWMMEnv, Theta
-from stormbo.envs.simulation import resolve_inp
-from tests.control.hand_loop import hand_loop, settings_per_step, storage_max_depth
+from stormbo.engine.inp import resolve_inp
+from stormbo.envs import SWMMEnv
+from stormbo.scenarios import Theta
+from tests.oracles.hand_loop import hand_loop, settings_per_step, storage_max_depth
 from tests.control.test_schedule import READS, theta_objective
 
 THETA = resolve_inp("pystorms:theta")

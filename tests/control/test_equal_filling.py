@@ -8,8 +8,8 @@ import pytest
 import stormbo.control
 from stormbo.control import ConstantFlow, EqualFilling, make_policy, with_policy
 from stormbo.control.constant_flow import EPSILON_DAMS
-from stormbo.envs import Epsilon
-from tests.envs.conftest import pystorms_config
+from stormbo.scenarios import Epsilon
+from tests.oracles import pystorms_config
 
 TUNED = json.loads((Path(stormbo.control.__file__).parent / "epsilon_tuned.json").read_text())
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from stormbo.control import POLICIES, ConstantFlow, DepthRule, EqualFilling, Schedule, Static, make_policy, with_policy
-from stormbo.envs import Gamma, Theta, UncertainTheta
+from stormbo.scenarios import Gamma, Theta, UncertainTheta
 
 
 def test_every_name_builds_its_policy_for_the_links():

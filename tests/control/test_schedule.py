@@ -5,9 +5,10 @@ import pandas as pd
 import pytest
 
 from stormbo.control import Schedule
-from stormbo.envs import SWMMEnv, Theta
-from stormbo.envs.simulation import resolve_inp
-from tests.control.hand_loop import hand_loop, settings_per_step
+from stormbo.engine.inp import resolve_inp
+from stormbo.envs import SWMMEnv
+from stormbo.scenarios import Theta
+from tests.oracles.hand_loop import hand_loop, settings_per_step
 
 THETA = resolve_inp("pystorms:theta")
 READS = [("link", "8", "flow"), ("node", "P1", "flooding"), ("node", "P2", "flooding")]

@@ -5,11 +5,14 @@ import pandas as pd
 import pytest
 from swmm.toolkit import shared_enum
 
-from stormbo.envs import Epsilon, Flooding, FlowExceedance, Gamma, SWMMEnv, Theta, UncertainTheta
-from stormbo.envs.objectives import FloodedVolume, VolumeExceedance
-from stormbo.envs.epsilon import FLOODING_NODES
-from stormbo.envs.simulation import _LOCK, _swmm, resolve_inp
+from stormbo.engine.inp import resolve_inp
+from stormbo.engine.readings import swmm as _swmm
+from stormbo.engine.run import _LOCK
+from stormbo.envs import SWMMEnv
 from stormbo.envs.summary import TOTAL_ABOVE, summarize
+from stormbo.objectives import FloodedVolume, Flooding, FlowExceedance, VolumeExceedance
+from stormbo.scenarios import Epsilon, Gamma, Theta, UncertainTheta
+from stormbo.scenarios.epsilon import FLOODING_NODES
 
 FT3 = 0.3048**3  # m3 in a cubic foot (exact, by the definition of the foot)
 THETA = resolve_inp("pystorms:theta")

@@ -1,17 +1,20 @@
+import multiprocessing
 import os
 import signal
 import tempfile
 import threading
 from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from stormbo.envs import FlowExceedance, Flooding, Reading, SimulationError, SWMMEnv, Theta
-from stormbo.envs.simulation import resolve_inp
+from stormbo.engine import SimulationError
+from stormbo.engine.inp import resolve_inp
+from stormbo.envs import SWMMEnv
+from stormbo.objectives import Flooding, FlowExceedance, Reading
+from stormbo.scenarios import Theta
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +57,7 @@ def test_bad_decisions_fail_before_any_simulation(X, message):
     env = Theta()
     with pytest.raises(ValueError, match=message):
         env(X)
-    assert env._pool is None  # no worker was started
+    assert env._workers.pool is None  # no worker was started
 
 
 def test_bad_construction_names_the_problem(tmp_path):
@@ -106,7 +109,7 @@ def test_an_invalid_file_is_named_invalid_with_swmms_code(tmp_path, cut):
 def test_runs_use_one_swmm_thread_unless_told():
     """alpha's file asks for THREADS 4: the runs use a private copy with 1 (the file itself
     untouched), give the same values as the file's own setting, and threads=None keeps it."""
-    from stormbo.envs.inp import read_network
+    from stormbo.engine.inp import read_network
 
     shipped = resolve_inp("pystorms:alpha")
     before = Path(shipped).read_bytes()
@@ -150,7 +153,7 @@ def test_killed_worker_is_an_error_and_the_next_call_works():
     thread = threading.Thread(target=evaluate)
     thread.start()
     assert first_done.wait(timeout=60)
-    victim = next(iter(env._pool._processes))
+    victim = next(iter(env._workers.pool._processes))
     os.kill(victim, signal.SIGKILL)
     thread.join(timeout=60)
     assert not thread.is_alive(), "the caller hung on a dead worker"
@@ -170,7 +173,7 @@ def test_any_executor_and_any_pool_size_give_identical_results(theta):
     inline = Theta(max_workers=0)  # in this process: no worker at all
     before = multiprocessing.active_children()
     assert torch.equal(inline(X), expected)
-    assert multiprocessing.active_children() == before and inline._pool is None
+    assert multiprocessing.active_children() == before and inline._workers.pool is None
     with pytest.raises(ValueError, match="max_workers must be a non-negative integer"):
         Theta(max_workers=-1)
 
@@ -178,7 +181,7 @@ def test_any_executor_and_any_pool_size_give_identical_results(theta):
 def test_no_temp_files_left_after_100_evaluations(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     with Theta(max_workers=2) as env:  # its workers start with TMPDIR set
-        assert env._own_pool().submit(tempfile.gettempdir).result() == str(tmp_path)
+        assert env._workers.executor().submit(tempfile.gettempdir).result() == str(tmp_path)
         env(np.random.default_rng(2).random((100, 2)))
         assert env.evaluate(np.full((1, 2), 0.5)).shape == (1, 1)
     assert list(tmp_path.iterdir()) == []
@@ -280,7 +283,7 @@ def _engine_report(inp):
 
 
 def test_report_gives_swmms_continuity_errors_and_warnings_and_flags_a_bad_run(tmp_path):
-    from stormbo.envs.inp import set_option
+    from stormbo.engine.inp import set_option
 
     lines = Path(resolve_inp("pystorms:theta")).read_text().splitlines()
     coarse = tmp_path / "theta_coarse.inp"  # dynamic wave on 15-minute fixed steps: continuity is lost
@@ -316,8 +319,8 @@ def test_re_applying_cannot_beat_a_rule_whose_condition_always_holds(tmp_path):
 
 
 def test_one_simulation_gives_both_the_value_and_its_terms_which_sum_to_env_X_on_gamma_and_theta(theta):
-    from stormbo.envs import Gamma
-    from stormbo.envs.objectives import Objective
+    from stormbo.objectives import Objective
+    from stormbo.scenarios import Gamma
 
     with Gamma(max_workers=2) as gamma:
         assert gamma.term_names == tuple(f"{kind} {b}" for i in range(1, 5)

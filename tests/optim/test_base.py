@@ -5,8 +5,8 @@ import pandas as pd
 import pytest
 import torch
 
-from stormbo.envs import Theta
 from stormbo.optim import RandomSearch, ResumeError, make_optimizer
+from stormbo.scenarios import Theta
 from tests.optim.conftest import BO_FAST, Branin, same_history
 
 

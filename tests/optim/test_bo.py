@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from stormbo.envs import Theta
 from stormbo.optim import BayesianOptimization, RandomSearch
 from stormbo.optim.bo import TRANSFORMS, default_n_init
+from stormbo.scenarios import Theta
 from tests.optim.conftest import same_history
 
 FAST = {"num_restarts": 4, "raw_samples": 64, "progress": False}

@@ -1,10 +1,10 @@
 import json
 import os
-from importlib.metadata import version
 import signal
 import subprocess
 import sys
 import time
+from importlib.metadata import version
 
 import numpy as np
 import pandas as pd
@@ -12,10 +12,10 @@ import psutil
 import pytest
 import torch
 
-from stormbo.envs import Theta
 from stormbo.optim import GeneticAlgorithm, Optimizer, RandomSearch, ResumeError
-from stormbo.optim.base import BatchObjective, Objective
+from stormbo.optim.objective import BatchObjective, Objective
 from stormbo.optim.log import environment, read_log
+from stormbo.scenarios import Theta
 from tests.optim.conftest import BO_FAST, Branin, same_history
 
 
@@ -53,7 +53,7 @@ def test_failing_objective_keeps_what_finished(branin, tmp_path):
 
 RUN = """
 import sys
-from stormbo.envs import Theta
+from stormbo.scenarios import Theta
 from stormbo.optim import GeneticAlgorithm
 if __name__ == "__main__":
     GeneticAlgorithm(Theta(max_workers=1), budget=14, seed=3, out=sys.argv[1], resume=True).run()
@@ -174,9 +174,8 @@ def test_a_resumed_bo_run_proposes_again_only_its_last_batch_on_disk(branin, tmp
 def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_logs_resume(tmp_path):
     from pathlib import Path as _Path
 
+    from stormbo.engine.inp import resolve_inp, set_option
     from stormbo.envs import SWMMEnv
-    from stormbo.envs.inp import set_option
-    from stormbo.envs.simulation import resolve_inp
 
     lines = _Path(resolve_inp("pystorms:theta")).read_text().splitlines()
     coarse = tmp_path / "theta_coarse.inp"  # dynamic wave on 15-minute fixed steps: a large continuity error
@@ -206,7 +205,7 @@ def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_l
 
 
 def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resume(tmp_path):
-    from stormbo.envs.objectives import Objective as SumOfTerms
+    from stormbo.objectives import Objective as SumOfTerms
 
     with Theta(max_workers=0) as theta:
         opt = RandomSearch(theta, budget=3, seed=1, out=tmp_path / "run", progress=False)

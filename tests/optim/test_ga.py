@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from stormbo.envs import Theta
 from stormbo.optim import GeneticAlgorithm
+from stormbo.scenarios import Theta
 from tests.optim.conftest import same_history
 
 

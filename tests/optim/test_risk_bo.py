@@ -8,9 +8,10 @@ import torch
 from botorch.sampling import SobolQMCNormalSampler
 
 from stormbo.acquisition.risk import quiet_jitter
-from stormbo.envs import StormEnsemble, Theta, UncertainTheta
 from stormbo.optim import make_optimizer
 from stormbo.optim.risk_bo import RiskAwareBO, RiskResult, storm_features
+from stormbo.scenarios import Theta, UncertainTheta
+from stormbo.storms import StormEnsemble
 from tests.acquisition.test_risk import numpy_cvar
 from tests.optim.conftest import same_history
 

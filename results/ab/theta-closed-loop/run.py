@@ -1,7 +1,8 @@
 import sys, time
 import torch; torch.set_num_threads(1)
-from stormbo.control.experiment import PolicyProblem
+from stormbo.experiments.control import PolicyProblem
 from stormbo.optim import BayesianOptimization
+
 policy, variant, step = sys.argv[1], sys.argv[2], float(sys.argv[3]); seeds = range(int(sys.argv[4]), int(sys.argv[5]))
 opts = {"composite": {"composite": True}, "map": {}}[variant]
 for s in seeds:

@@ -1,0 +1,65 @@
+r"""The acquisition of grey-box (composite) BO: expected improvement of a known sum of terms,
+each modelled by its own GP (:mod:`stormbo.models.composite`; Astudillo & Frazier 2019).
+
+Posterior samples of the terms are taken back to their units, summed, and the improvement is
+measured on ``-Bilog(sum)``, the scalar that BoTorch maximizes: BoTorch's
+``qLogExpectedImprovement`` (or ``qLogNoisyExpectedImprovement``) with a ``GenericMCObjective``
+and ``best_f = max(-Bilog(y))`` over the evaluations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from botorch.acquisition import AcquisitionFunction, qLogExpectedImprovement, qLogNoisyExpectedImprovement
+from botorch.sampling import SobolQMCNormalSampler
+
+from stormbo.models.composite import TermModel, bilog
+
+__all__ = ["COMPOSITE_ACQUISITIONS", "composite_acquisition"]
+
+#: BO's acquisition names that the composite form takes (both analytic and batch EI become
+#: qLogEI of the sum; qlognei its noisy form).
+COMPOSITE_ACQUISITIONS = ("logei", "qlogei", "qlognei")
+
+
+def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndarray, mc_samples: int = 256,
+                          seed: int = 0, T: np.ndarray | None = None, C: np.ndarray | None = None
+                          ) -> AcquisitionFunction:
+    r"""The acquisition of the known sum of the modelled terms (under the constraints).
+
+    Args:
+        terms: The fitted :class:`TermModel` (with a model).
+        name: ``"logei"`` / ``"qlogei"`` (``qLogExpectedImprovement``, ``best_f`` the best
+            ``-Bilog(y)`` evaluated) or ``"qlognei"`` (``qLogNoisyExpectedImprovement`` with
+            ``X`` as baseline).
+        X: ``n x d`` evaluated decisions.
+        y: ``n`` evaluated performances (lower is better; the sums of the terms).
+        mc_samples: Quasi-MC samples of the terms' joint posterior.
+        seed: Seed of the sampler.
+        T: ``n x n_terms`` term values, needed with constraints (``best_f`` is then the best
+            sum of the terms in the objective among the evaluations that kept every limit).
+        C: ``n x n_constraints`` proxies of those evaluations, needed with constraints.
+
+    Returns:
+        The acquisition function (higher is better).
+    """
+    if name not in COMPOSITE_ACQUISITIONS:
+        raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
+    sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
+    constraints = terms.constraints() or None
+    if name == "qlognei":
+        return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.tensor(np.asarray(X, dtype=np.float64)),
+                                            sampler=sampler, objective=terms.objective(), constraints=constraints,
+                                            prune_baseline=True)
+    if constraints is None:
+        best_f = (-bilog(torch.tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
+    else:
+        if T is None or C is None:
+            raise ValueError("constrained composite BO needs the terms T and proxies C of the evaluations")
+        T, C = np.asarray(T, dtype=np.float64), np.asarray(C, dtype=np.float64)
+        sums = -bilog(torch.tensor(T[:, terms.in_sum].sum(axis=1)))  # of the terms left in the sum
+        feasible = torch.as_tensor(np.all(C <= 0.0, axis=1))
+        best_f = sums[feasible].max() if bool(feasible.any()) else sums.min()
+    return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective(),
+                                   constraints=constraints)

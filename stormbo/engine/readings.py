@@ -1,0 +1,69 @@
+r"""What the engine reads during a run: the quantities a :class:`~stormbo.objectives.Reading`
+may name (:data:`QUANTITIES`) and :func:`getter`, a fast zero-argument reader of one of them.
+
+Imports ``swmm.toolkit`` only, like the rest of the simulation side; the C
+functions are called directly (:data:`swmm`: half the call overhead of the wrappers).
+"""
+
+from __future__ import annotations
+
+import datetime
+from typing import Callable
+
+from swmm.toolkit import shared_enum, solver
+
+from stormbo.objectives import Reading
+
+__all__ = ["QUANTITIES", "LINK", "NODE", "POLLUT", "swmm", "index", "getter"]
+
+#: The engine's C functions themselves (``swmm.toolkit.solver._solver``).
+swmm = solver._solver
+
+NODE = shared_enum.ObjectType.NODE.value
+LINK = shared_enum.ObjectType.LINK.value
+POLLUT = shared_enum.ObjectType.POLLUT.value
+_RESULT = {
+    ("link", "flow"): shared_enum.LinkResult.FLOW.value,
+    ("link", "depth"): shared_enum.LinkResult.DEPTH.value,
+    ("link", "setting"): shared_enum.LinkResult.SETTING.value,
+    ("node", "depth"): shared_enum.NodeResult.DEPTH.value,
+    ("node", "flooding"): shared_enum.NodeResult.FLOOD.value,
+    ("node", "inflow"): shared_enum.NodeResult.TOTAL_INFLOW.value,
+    ("node", "volume"): shared_enum.NodeResult.VOLUME.value,
+}
+#: A node's statistics over the run so far (SWMM's ``node_get_stats``), and the depth at which it overflows.
+_NODE_STATS = {"peak_depth": "maxDepth", "flood_volume": "volFlooded"}
+QUANTITIES = {kind: sorted(q for k, q in _RESULT if k == kind) for kind in ("link", "node")}
+QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant", "flood_depth", *_NODE_STATS])
+QUANTITIES["system"] = ["clock"]  # seconds since the start (objectives.CLOCK), read only if asked
+
+
+def index(kind: int, name: str) -> int:
+    """The engine's index of object ``name`` of ``kind`` (:data:`LINK`, :data:`NODE`, :data:`POLLUT`)."""
+    return swmm.project_get_index(kind, name)
+
+
+def getter(reading: Reading) -> Callable[[], float]:
+    """A zero-argument function reading ``reading``'s current value from the running engine."""
+    if reading.kind == "system":  # the clock, in whole seconds as SWMM's date-time gives it
+        now, to_date = swmm.simulation_get_current_datetime, datetime.datetime
+        start = to_date(*swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value))
+        return lambda: (to_date(*now()) - start).total_seconds()
+    if reading.quantity == "pollutant":
+        node = index(NODE, reading.id)
+        k = index(POLLUT, reading.pollutant)
+        get = swmm.node_get_pollutant
+        quality = shared_enum.NodePollutant.QUALITY.value
+        return lambda: get(node, quality)[k]
+    if reading.quantity in _NODE_STATS:
+        node, field = index(NODE, reading.id), _NODE_STATS[reading.quantity]
+        stats = swmm.node_get_stats
+        return lambda: float(getattr(stats(node), field))
+    if reading.quantity == "flood_depth":
+        node, parameter = index(NODE, reading.id), swmm.node_get_parameter
+        full, surcharge = shared_enum.NodeProperty.FULL_DEPTH.value, shared_enum.NodeProperty.SURCHARGE_DEPTH.value
+        return lambda: parameter(node, full) + parameter(node, surcharge)
+    kind = LINK if reading.kind == "link" else NODE
+    get = swmm.link_get_result if reading.kind == "link" else swmm.node_get_result
+    i, code = index(kind, reading.id), _RESULT[(reading.kind, reading.quantity)]
+    return lambda: get(i, code)

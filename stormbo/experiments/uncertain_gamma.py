@@ -1,0 +1,248 @@
+r"""UncertainGamma: does the decision tuned to the design storm hold under the ensemble?
+
+Three steps, each resumable (re-running skips what is on disk), all under
+``results/uncertain-gamma/``::
+
+    nice -n 19 python -m stormbo.experiments.uncertain_gamma nominal --seeds 0-2      # BO on the design storm, 30 sims
+    nice -n 19 python -m stormbo.experiments.uncertain_gamma robust --budget 100      # BO on the ensemble's CVaR_0.9
+    nice -n 19 python -m stormbo.experiments.uncertain_gamma report                   # both over every storm
+    python -m stormbo.experiments.uncertain_gamma figure                              # docs/img/uncertain_gamma_storms.png
+
+- ``nominal``: :class:`stormbo.optim.BayesianOptimization` (default options, budget 30) on
+  ``UncertainGamma(storms=nominal_storm())``, the 3.75 in SCS Type II 6-h design storm on
+  every gage: the decision ``x_nom`` of each seed (``nominal-bo-<seed>/``).
+- ``robust``: the same BO (default options) on the empirical CVaR_0.9 of a decision over
+  the 20 storms of ``UncertainGamma()`` (one evaluation = 20 simulations; every
+  decision's 20 outcomes are appended to ``robust-bo/outcomes.csv``): ``x_rob``, the
+  best CVaR evaluated (``robust-bo/``).
+- ``report``: every ``x_nom`` and ``x_rob`` under every storm: CVaR_0.9 (mean of the worst
+  2 of 20), the storms each *meets* (no flooding at basins 1..4: the failure gamma's 1e4
+  weight says matters most), the storms after which the basins are drained (at most 0.1 ft
+  left), and the value under the design storm, written to ``summary.md`` and ``summary.json``.
+
+Simulations run in-process (``max_workers=0``), torch on one thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
+
+from stormbo.envs.storm_env import StormEnsembleEnv
+from stormbo.objectives import FinalDepth, Flooding
+from stormbo.optim import BayesianOptimization
+from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
+
+OUT = ROOT / "results" / "uncertain-gamma"
+ALPHA = 0.9
+
+
+def cvar(outcomes: np.ndarray, alpha: float = ALPHA) -> np.ndarray:
+    r"""Empirical CVaR_alpha of each row (``n x m``): the mean of its worst ``ceil((1 - alpha) m)``
+    outcomes (for m = 20, alpha = 0.9: the worst 2; the same as BoTorch's CVaR weights when
+    ``(1 - alpha) m`` is whole)."""
+    Z = np.sort(np.atleast_2d(outcomes), axis=1)[:, ::-1]
+    k = max(1, int(np.ceil((1.0 - alpha) * Z.shape[1] - 1e-9)))
+    return Z[:, :k].mean(axis=1)
+
+
+class EnsembleCVaR:
+    r"""The empirical CVaR_0.9 over the ensemble as a deterministic objective: ``n x 4 -> n x 1``;
+    one decision = ``n_storms`` simulations, logged to ``log``."""
+
+    def __init__(self, env: UncertainGamma, log: Path):
+        self.env, self.bounds, self.name, self.log = env, env.bounds, "uncertain-gamma-cvar", log
+
+    def __call__(self, X):
+        x = np.asarray(X, dtype=np.float64)
+        Z = self.env.evaluate_storms(x)
+        new = not self.log.exists()
+        with open(self.log, "a", newline="") as f:
+            writer = csv.writer(f)
+            if new:
+                writer.writerow([*self.env.controls, "cvar", *self.env.storms.names])
+            for row, z in zip(x, Z):
+                writer.writerow([*(repr(float(v)) for v in row), repr(float(cvar(z)[0])), *(repr(float(v)) for v in z)])
+        return torch.as_tensor(cvar(Z)[:, None])
+
+
+def violations_env(term: str, storms=None) -> StormEnsembleEnv:
+    r"""Gamma under the ensemble with the objective, at basins 1..4, ``term="flooding"``: the
+    number of routing steps with flooding (summed over the basins); ``term="left"``: the number
+    of basins above 0.1 ft at the end. 0 exactly when a decision keeps the storm in the basins
+    (resp. drains them)."""
+    basins = ["1", "2", "3", "4"]
+    if term == "flooding":
+        objective = sum(Flooding(b, weight=0.0, penalty=1.0) for b in basins)
+    else:
+        objective = sum(FinalDepth(b, above=0.1, weight=0.0, penalty=1.0) for b in basins)
+    ref = UncertainGamma(max_workers=0) if storms is None else UncertainGamma(storms=storms, max_workers=0)
+    env = StormEnsembleEnv("pystorms:gamma", controls=list(ref.controls), objective=objective, storms=ref.storms,
+                           gages=None, drain_hours=None, fixed=dict(ref.fixed), name=f"uncertain-gamma-{term}",
+                           max_workers=0)
+    ref.close()
+    return env
+
+
+def run_nominal(seeds: list[int]) -> None:
+    for seed in seeds:
+        out = OUT / f"nominal-bo-{seed}"
+        t0 = time.perf_counter()
+        with UncertainGamma(storms=nominal_storm(), max_workers=0) as env:
+            result = BayesianOptimization(env, budget=30, seed=seed, out=out, resume=True, progress=False).run()
+        print(f"nominal seed {seed}: x {np.round(result.recommended_x, 4).tolist()} y {result.best_y:.6g} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
+def run_robust(budget: int, seed: int) -> None:
+    out = OUT / "robust-bo"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with UncertainGamma(max_workers=0) as env:
+        result = BayesianOptimization(EnsembleCVaR(env, out / "outcomes.csv"), budget=budget, seed=seed, out=out,
+                                      resume=True, progress=False).run()
+    print(f"robust: x {np.round(result.best_x, 4).tolist()} CVaR {result.best_y:.6g} "
+          f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
+def robust_best() -> tuple[np.ndarray, np.ndarray]:
+    """The decision of lowest CVaR in ``robust-bo/outcomes.csv`` and its outcomes."""
+    with open(OUT / "robust-bo" / "outcomes.csv", newline="") as f:
+        rows = list(csv.reader(f))[1:]
+    values = np.array([[float(v) for v in r] for r in rows])
+    best = int(np.argmin(values[:, 4]))
+    return values[best, :4], values[best, 5:]
+
+
+def report() -> dict:
+    rows = []
+    x_rob, z_rob = robust_best()
+    n_robust = sum(1 for _ in open(OUT / "robust-bo" / "outcomes.csv")) - 1
+    decisions = [("robust-bo", None, x_rob)]
+    for path in sorted(OUT.glob("nominal-bo-*/result.json")):
+        seed = int(path.parent.name.rsplit("-", 1)[1])
+        decisions.append(("nominal-bo", seed, np.array(json.loads(path.read_text())["recommended_x"])))
+    X = np.array([x for _, _, x in decisions])
+    with UncertainGamma(max_workers=0) as env:
+        Z = env.evaluate_storms(X)
+        names = list(env.storms.names)
+    with violations_env("flooding") as check:
+        V = check.evaluate_storms(X)
+    with violations_env("left") as check:
+        L = check.evaluate_storms(X)
+    with UncertainGamma(storms=nominal_storm(), max_workers=0) as design:
+        nominal_values = design.storm_values(X, 0)
+    assert np.allclose(Z[0], z_rob, rtol=1e-9, atol=1e-9), "the search's outcomes are not reproduced"
+    for (approach, seed, x), z, v, left, y0 in zip(decisions, Z, V, L, nominal_values):
+        rows.append({"approach": approach, "seed": seed, "x": [float(a) for a in x], "cvar": float(cvar(z)[0]),
+                     "mean": float(z.mean()), "worst": float(z.max()), "design_storm": float(y0),
+                     "storms_met": int((v == 0).sum()), "flooded_storms": [names[k] for k in np.flatnonzero(v > 0)],
+                     "flooded_steps": v.tolist(), "basins_left_wet": left.tolist(),
+                     "storms_drained": int((left == 0).sum()), "outcomes": z.tolist()})
+    summary = {"alpha": ALPHA, "n_storms": Z.shape[1], "robust_decisions_searched": n_robust, "rows": rows}
+    (OUT / "summary.json").write_text(json.dumps(summary, indent=1))
+    lines = ["# UncertainGamma: the design-storm decision vs the robust one, over the 20 storms", "",
+             "Empirical CVaR_0.9 over the 20 storms (mean of the worst 2 outcomes; lower is better); *design*: the",
+             "objective under the design storm (`nominal_storm()`); *met*: storms with no flooding at basins 1..4;",
+             "*drained*: storms after which basins 1..4 all hold at most 0.1 ft at the end (gamma's final-depth",
+             "term).", "",
+             "| approach | seed | decision (O1..O4) | CVaR_0.9 | mean | worst | design | met | flooded | drained |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['approach']} | {'' if r['seed'] is None else r['seed']} | "
+                     f"{', '.join(f'{a:.3f}' for a in r['x'])} | {r['cvar']:.4g} | {r['mean']:.4g} | "
+                     f"{r['worst']:.4g} | {r['design_storm']:.4g} | {r['storms_met']}/20 | "
+                     f"{', '.join(s[-2:] for s in r['flooded_storms']) or '-'} | {r['storms_drained']}/20 |")
+    lines += ["", f"robust-bo: BayesianOptimization (default options) on the ensemble's CVaR_0.9, "
+              f"{n_robust} decisions x 20 storms = {20 * n_robust} simulations."]
+    (OUT / "summary.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return summary
+
+
+def figure(path: Path = ROOT / "docs" / "img" / "uncertain_gamma_storms.png") -> Path:
+    r"""The 20 storms: hyetographs by SCS type beside the design storm, and each storm's rain on
+    the three gages in use (relative to the storm's depth)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stormbo.scenarios.uncertain_gamma import (
+        GAMMA_DEPTH_CV,
+        GAMMA_DEPTH_IN,
+        GAMMA_DURATION_EXPONENT,
+        GAMMA_DURATION_RANGE,
+        GAMMA_MAX_GRADIENT,
+        gamma_storms,
+    )
+    from stormbo.storms.hyetographs import design_storm_draws
+
+    storms, design = gamma_storms(), nominal_storm()
+    draws = design_storm_draws(20, GAMMA_DEPTH_IN, depth_cv=GAMMA_DEPTH_CV, seed=0, design_hours=6.0,
+                               duration_range=GAMMA_DURATION_RANGE, duration_exponent=GAMMA_DURATION_EXPONENT,
+                               max_gradient=GAMMA_MAX_GRADIENT)
+    types = ["I", "IA", "II", "III"]
+    fig, axes = plt.subplots(1, 5, figsize=(15, 3.4), sharey=False,
+                             gridspec_kw={"width_ratios": [1, 1, 1, 1, 1.1]})
+    hours = np.arange(storms.n_steps + 1) * storms.step_minutes / 60.0
+    design_hours = np.arange(design.n_steps + 1) * design.step_minutes / 60.0
+    top = float(max(storms.peaks.max(), design.peaks.max())) * 1.05
+    for j, kind in enumerate(types):
+        ax = axes[j]
+        for k in np.flatnonzero(draws["type"] == j):
+            ax.stairs(storms.intensity[k], hours, lw=1, label=f"{storms.names[k][-2:]}: {storms.depths[k]:.2f} in, "
+                                                               f"{draws['duration_hours'][k]:.1f} h")
+        ax.stairs(design.intensity[0], design_hours, color="k", lw=1.2, ls="--", label="design (II, 6 h, 3.75 in)")
+        ax.set_title(f"SCS type {kind}")
+        ax.set_xlabel("hours")
+        ax.set_ylim(0, top)
+        ax.legend(fontsize=6, loc="upper right")
+    axes[0].set_ylabel("intensity (in/h)")
+    ax = axes[4]
+    for g, marker in zip(storms.gage_factors, "o^s"):
+        ax.plot(np.arange(20), storms.gage_factors[g], marker, ms=4, label=g)
+    ax.axhline(1.0, color="grey", lw=0.8)
+    ax.set_xlabel("storm")
+    ax.set_ylabel("rain on the gage / storm depth")
+    ax.set_title("spatial gradient (3 gages in use)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("step", choices=["nominal", "robust", "report", "figure"])
+    parser.add_argument("--seeds", default="0-2", help="nominal: seeds, e.g. 0-2 or 0,3")
+    parser.add_argument("--budget", type=int, default=100, help="robust: decisions (each 20 simulations)")
+    parser.add_argument("--seed", type=int, default=0, help="robust: seed of the search")
+    args = parser.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    if args.step == "nominal":
+        seeds = []
+        for part in args.seeds.split(","):
+            a, _, b = part.partition("-")
+            seeds.extend(range(int(a), int(b or a) + 1))
+        run_nominal(seeds)
+    elif args.step == "robust":
+        run_robust(args.budget, args.seed)
+    elif args.step == "figure":
+        print(figure())
+    else:
+        report()
+
+
+if __name__ == "__main__":
+    main()

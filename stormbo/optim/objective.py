@@ -1,0 +1,70 @@
+r"""What an optimizer needs of the objective it minimizes (lower is better): the protocols.
+
+The objective is anything that follows :class:`Objective`: a callable ``n x d -> n x 1``
+with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and so does a
+plain function with ``f.bounds = ...``. An objective that also has the method of
+:class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
+evaluations persisted one by one as they finish; one that is a known sum of terms
+(:class:`TermObjective`) has each term of each evaluation recorded, and the continuous
+proxies of its constraint terms (:class:`ConstrainedObjective`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Objective", "BatchObjective", "TermObjective", "ConstrainedObjective"]
+
+
+@runtime_checkable
+class Objective(Protocol):
+    r"""What an optimizer needs of the objective (lower is better).
+
+    Attributes:
+        bounds: ``2 x d`` tensor or array of lower and upper bounds.
+    """
+
+    bounds: Any
+
+    def __call__(self, X: Any) -> Any:
+        r"""``n x d`` double tensor in, ``n x 1`` performance out."""
+
+
+@runtime_checkable
+class BatchObjective(Objective, Protocol):
+    r"""An :class:`Objective` that reports each row as soon as it is evaluated."""
+
+    def values(self, X: np.ndarray, callback: Callable[[int, float, float], None] | None = None) -> np.ndarray:
+        r"""``n`` performances of ``X`` (``n x d``), calling ``callback(i, value, seconds)``
+        for each row ``i`` as it finishes (in completion order)."""
+
+
+@runtime_checkable
+class TermObjective(Objective, Protocol):
+    r"""An :class:`Objective` that is a known sum of named terms (e.g. an ``SWMMEnv``).
+
+    Attributes:
+        term_names: The ``n_terms`` names of its terms.
+    """
+
+    term_names: tuple[str, ...]
+
+    def terms(self, X: Any) -> np.ndarray:
+        r"""``n x n_terms`` term values of ``X`` (``n x d``); each row sums to its value."""
+
+
+@runtime_checkable
+class ConstrainedObjective(TermObjective, Protocol):
+    r"""A :class:`TermObjective` some of whose terms are penalties for breaking a limit.
+
+    Attributes:
+        constraint_names: The ``n_constraints`` names of those terms (among ``term_names``).
+    """
+
+    constraint_names: tuple[str, ...]
+
+    def constraints(self, X: Any) -> np.ndarray:
+        r"""``n x n_constraints`` continuous proxies of the limits at ``X`` (``n x d``):
+        ``<= 0`` exactly where the term is 0."""

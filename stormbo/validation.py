@@ -1,0 +1,58 @@
+r"""Argument checks shared by every layer: a bad argument is a ``ValueError`` naming it and
+what it must be, before any simulation.
+
+    >>> integer(30, "budget")                       # a positive integer by default
+    30
+    >>> integer(0, "seed", low=0)
+    0
+    >>> integer(7, "n_init (the initial Sobol design)", 2, 5, bounds="[2, budget=5]")
+    Traceback (most recent call last):
+    ValueError: n_init (the initial Sobol design) must be an integer in [2, budget=5], got 7
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["integer", "is_integer"]
+
+
+def is_integer(value: Any) -> bool:
+    """Whether ``value`` is an integer (Python's or numpy's), ``bool`` excluded."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def integer(value: Any, name: str, low: int | None = 1, high: int | None = None, *, none: bool = False,
+            bounds: str | None = None) -> int | None:
+    r"""``value`` as an ``int`` in ``[low, high]``, or a ``ValueError`` that names it.
+
+    Args:
+        value: The argument.
+        name: Its name in the message (e.g. ``"budget"``).
+        low: The smallest value allowed (None: no lower bound).
+        high: The largest value allowed (None: no upper bound).
+        none: Whether None is allowed (then returned as is).
+        bounds: How the message writes the range (default: from ``low`` and ``high``:
+            "a positive integer", "a non-negative integer", "an integer >= 2", "an integer
+            in [2, 30]").
+
+    Returns:
+        ``int(value)``, or None when ``none`` and ``value`` is None.
+    """
+    if none and value is None:
+        return None
+    if is_integer(value) and (low is None or value >= low) and (high is None or value <= high):
+        return int(value)
+    if bounds is not None:
+        what = f"an integer in {bounds}"
+    elif high is not None:
+        what = f"an integer in [{low}, {high}]"
+    elif low == 1:
+        what = "a positive integer"
+    elif low == 0:
+        what = "a non-negative integer"
+    else:
+        what = "an integer" if low is None else f"an integer >= {low}"
+    raise ValueError(f"{name} must be {what}{' or None' if none else ''}, got {value!r}")

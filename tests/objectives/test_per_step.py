@@ -1,0 +1,104 @@
+import numpy as np
+import pytest
+
+from stormbo.objectives import FinalDepth, Flooding, FlowExceedance, LoadingExceedance, Objective, Reading
+
+
+def loop_sum(values, f):
+    return sum(f(v) for v in values)
+
+
+@pytest.fixture
+def series():
+    rng = np.random.default_rng(3)
+    return {
+        Reading("link", "O1", "flow"): rng.uniform(0, 8, 500),
+        Reading("node", "1", "flooding"): np.where(rng.random(500) < 0.1, rng.random(500), 0.0),
+        Reading("node", "1", "depth"): rng.uniform(0, 2, 500),
+        Reading("node", "001", "pollutant", "TSS"): rng.uniform(0, 200, 500),
+        Reading("link", "001", "flow"): rng.uniform(0, 300, 500),
+    }
+
+
+def test_flow_exceedance(series):
+    q = series[Reading("link", "O1", "flow")]
+    term = FlowExceedance("O1", threshold=4.0, weight=2.5)
+    expected = 2.5 * loop_sum(q, lambda v: max(v - 4.0, 0.0))
+    assert term.value(series) == pytest.approx(expected, rel=1e-12)
+    assert FlowExceedance("O1", threshold=100.0).value(series) == 0.0
+
+
+def test_flooding_weight_and_penalty(series):
+    f = series[Reading("node", "1", "flooding")]
+    n_flooded = int((f > 0).sum())
+    assert n_flooded > 0
+    assert Flooding("1", weight=1e4).value(series) == pytest.approx(1e4 * f.sum(), rel=1e-12)
+    assert Flooding("1", weight=0.0, penalty=1e6).value(series) == 1e6 * n_flooded
+
+
+def test_final_depth_uses_the_last_value(series):
+    d = series[Reading("node", "1", "depth")]
+    assert FinalDepth("1", above=d[-1] - 0.01, weight=1e3).value(series) == pytest.approx(1e3 * d[-1])
+    assert FinalDepth("1", above=d[-1] + 0.01, weight=1e3).value(series) == 0.0
+    assert FinalDepth("1", above=d[-1] - 0.01, weight=0.0, penalty=7e5).value(series) == 7e5
+    assert FinalDepth("1", 0.1).final_readings == (Reading("node", "1", "depth"),)
+    assert FinalDepth("1", 0.1).readings == ()
+
+
+def test_loading_exceedance_matches_pystorms_arithmetic(series):
+    c = series[Reading("node", "001", "pollutant", "TSS")]
+    q = series[Reading("link", "001", "flow")]
+    expected = loop_sum(zip(c, q), lambda cq: max(cq[0] * cq[1] * 28.3168 / 10**6 - 1.075, 0.0))
+    term = LoadingExceedance("001", "001", "TSS", threshold=1.075)
+    assert expected > 0
+    assert term.value(series) == pytest.approx(expected, rel=1e-12)
+
+
+def test_composition_sums_terms_and_shares_readings(series):
+    a, b = FlowExceedance("O1", 4.0), Flooding("1", weight=10.0)
+    c = FinalDepth("1", 0.1, weight=1e3)
+    objective = a + b + c
+    assert isinstance(objective, Objective)
+    assert objective.terms == (a, b, c)
+    assert objective.value(series) == pytest.approx(a.value(series) + b.value(series) + c.value(series))
+    summed = sum([a, b, FlowExceedance("O1", 5.0)])
+    assert summed.readings == (Reading("link", "O1", "flow"), Reading("node", "1", "flooding"))
+    assert "FlowExceedance(link='O1', threshold=4.0, weight=1.0)" in repr(objective)
+
+
+# --- time-weighted terms (and the per-step depth bands) -----------------------------------
+
+
+@pytest.mark.parametrize("make", [
+    lambda: FlowExceedance("O1", float("nan")),
+    lambda: FlowExceedance("O1", 4.0, weight=float("inf")),
+    lambda: Flooding("1", penalty=float("nan")),
+    lambda: FinalDepth("1", above=float("nan")),
+    lambda: LoadingExceedance("001", "001", "TSS", float("-inf")),
+])
+def test_a_non_finite_number_is_refused_where_the_term_is_built(make):
+    with pytest.raises(ValueError, match="must be finite"):
+        make()
+
+
+def test_a_pure_penalty_is_a_constraint_whose_proxy_is_positive_exactly_when_it_is(series):
+    node = "1"
+    stats = {q: Reading("node", node, q) for q in ("peak_depth", "flood_depth", "flood_volume")}
+    dry, brim, flooded = ({**series, stats["peak_depth"]: np.array([p]), stats["flood_depth"]: np.array([4.0]),
+                           stats["flood_volume"]: np.array([v])} for p, v in ((1.0, 0.0), (4.0, 0.0), (4.0, 250.0)))
+    term = Flooding(node, weight=0.0, penalty=1e9)
+    assert term.is_constraint and term.constraint_readings == tuple(stats.values())
+    # the oracle: fill - 1 (a quarter full: -0.75, at the brim: 0), then log(1 + volume) above it
+    assert term.constraint(dry) == -0.75 and term.constraint(brim) == 0.0
+    assert term.constraint(flooded) == pytest.approx(np.log(251.0), rel=1e-15)
+    for cost in (Flooding(node, weight=1e4), Flooding(node, weight=1e4, penalty=1e6), FlowExceedance("O1", 4.0)):
+        assert not cost.is_constraint and cost.constraint_readings == ()  # a cost of the flooding, not a limit
+    d = series[Reading("node", "1", "depth")][-1]
+    left = FinalDepth("1", above=0.1, weight=0.0, penalty=7e5)
+    assert left.is_constraint and left.constraint(series) == d - 0.1
+    assert not FinalDepth("1", above=0.1, weight=1e3).is_constraint
+    objective = FlowExceedance("O1", 4.0) + term + left + Flooding("2", weight=1e4)
+    assert objective.constraint_names == ("Flooding 1", "FinalDepth 1")
+    assert objective.proxy_readings == tuple(stats.values()) + (Reading("node", "1", "depth"),)
+    assert objective.constraint_values(flooded).tolist() == [term.constraint(flooded), d - 0.1]
+    assert term.constraint_names == ("Flooding 1",)  # a term alone is an objective too

@@ -1,0 +1,33 @@
+import numpy as np
+import pytest
+
+from stormbo.objectives import step_lengths
+from stormbo.scenarios import Zeta
+from tests.oracles import objective_targets, pystorms_config, pystorms_targets
+
+
+def test_zeta_is_pystorms_zeta():
+    env = Zeta()
+    assert list(env.controls) == pystorms_config("zeta")["action_space"]
+    assert objective_targets(env) - {("", "clock")} == pystorms_targets("zeta")
+
+
+
+def test_zeta_equals_pystorms_zeta(pystorms_oracle):
+    X = np.random.default_rng(22).random((2, 4))
+    with Zeta() as env:
+        ours = env(X).squeeze(-1).tolist()
+    for x, value in zip(X, ours):
+        assert value == pytest.approx(pystorms_oracle("zeta", x), rel=1e-9, abs=0.0)
+
+
+def test_the_clock_is_swmms_time_in_whole_seconds():
+    with Zeta(max_workers=0) as env:
+        frame = env.simulate(np.full(4, 0.5))
+    clock = frame["clock"].to_numpy()
+    elapsed = (frame.index - frame.index[0].normalize()).total_seconds().to_numpy()  # starts at midnight
+    assert np.array_equal(clock, np.round(clock)) and np.all(np.diff(clock) >= 0)
+    # the time index rounded to the second (SWMM adds 1 ms, and caps 23:59:59.5 and later at 23:59:59)
+    assert np.max(np.abs(clock - elapsed)) <= 1.0
+    assert np.sum(np.abs(clock - elapsed) > 0.5 + 2e-3) <= 4  # the cap: at most once a midnight
+    assert np.all(step_lengths(clock)[1:] == np.diff(clock))
