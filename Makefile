@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench results
+.PHONY: setup demo test test-fast bench results docs
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -43,3 +43,12 @@ results: setup
 	$(PY) benchmarks/risk.py theta
 	$(PY) benchmarks/risk.py gamma
 	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md
+
+# the documentation (docs/): Sphinx with MyST, the API reference from the docstrings; warnings are errors
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -c "import sphinx, myst_parser" 2>/dev/null || PYTHONWARNINGS=ignore::UserWarning $(PY) -m pip install -q -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html
