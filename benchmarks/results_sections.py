@@ -142,7 +142,9 @@ def control_section(root: Path) -> str:
     import stormbo.control
 
     experiment = read(root)
-    plan = next(inv["experiments"] for inv in experiment.invocations if "experiments" in inv)
+    plan: dict = {}  # {scenario: {"policies": [...], "budgets": [...]}}, the latest invocation's last
+    for inv in experiment.invocations:
+        plan.update(inv.get("experiments") or {})
     done = {(r["key"]["problem"], r["key"]["policy"], r["key"]["seed"]) for r in experiment.runs
             if r["result"] is not None and r["key"]["optimizer"] == "bo"}
     frame = experiment.frame[experiment.frame.optimizer == "bo"]

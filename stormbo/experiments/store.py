@@ -24,7 +24,8 @@ in the experiment's directory ``OUT``, is two files:
   time is quoted only for the rows its invocation made.
 
 :func:`pack` reads run directories into the table, :func:`write` and :func:`read` store it,
-and :func:`unpack` writes one run's directory back, so that
+:func:`merge` puts runs packed again (resumed, extended) in place of their old rows, and
+:func:`unpack` writes one run's directory back, so that
 ``Optimizer(..., out=run_dir, resume=True).run()`` continues it (e.g. to a larger budget)
 without simulating again what the table holds.
 
@@ -48,7 +49,7 @@ import pandas as pd
 
 from stormbo.optim.log import EvaluationLog, read_log
 
-__all__ = ["KEY_ORDER", "RUNS", "TABLE", "Experiment", "find", "pack", "read", "unpack", "write"]
+__all__ = ["KEY_ORDER", "RUNS", "TABLE", "Experiment", "find", "merge", "pack", "read", "unpack", "write"]
 
 #: The table's file and the runs' file in an experiment's directory.
 TABLE, RUNS = "evaluations.csv.gz", "runs.json"
@@ -110,7 +111,7 @@ def pack(root: str | Path, pattern: str = "runs/*/run.json", keys: Keys = None,
         frames.append(frame)
     seen: dict[tuple, str] = {}
     for record in records:
-        ident = tuple(sorted(record["key"].items()))
+        ident = _ident(record["key"])
         if ident in seen:
             raise ValueError(f"runs {seen[ident]} and {record['path']} have the same keys {record['key']}")
         seen[ident] = record["path"]
@@ -257,6 +258,38 @@ def find(runs: list[dict], key: Mapping[str, Any]) -> dict:
     if len(found) != 1:
         raise KeyError(f"{len(found)} runs match {dict(key)}" + (f": {[r['path'] for r in found]}" if found else ""))
     return found[0]
+
+
+def merge(old: tuple[pd.DataFrame, list[dict]], new: tuple[pd.DataFrame, list[dict]]
+          ) -> tuple[pd.DataFrame, list[dict]]:
+    r"""The table and records of ``old`` with those of ``new`` in place of the runs of the same keys
+    (a writer packs the runs it ran or resumed, then merges them into the experiment it read).
+
+    Args:
+        old: ``(frame, runs)`` of the stored experiment (e.g. :func:`read`'s first two).
+        new: ``(frame, runs)`` of :func:`pack`.
+
+    Returns:
+        ``(frame, runs)`` as :func:`pack` returns them, runs in key order.
+    """
+    (old_frame, old_runs), (new_frame, new_runs) = old[:2], new[:2]
+    replaced = {_ident(r["key"]) for r in new_runs}
+    records = sorted([r for r in old_runs if _ident(r["key"]) not in replaced] + list(new_runs),
+                     key=lambda r: _sort_key(r["key"]))
+    frames = []
+    for record in records:
+        frame = new_frame if _ident(record["key"]) in replaced else old_frame
+        mask = np.ones(len(frame), dtype=bool)
+        for name, value in record["key"].items():
+            mask &= (frame[name] == value).to_numpy()
+        columns = (["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]]
+                   + [f"constraint {n}" for n in record["constraints"]] + list(TAIL))
+        frames.append(frame.loc[mask, columns].reset_index(drop=True))
+    return _concat(frames, records), records
+
+
+def _ident(key: Mapping[str, Any]) -> tuple:
+    return tuple(sorted(key.items()))
 
 
 def unpack(out: str | Path, key: Mapping[str, Any], run_dir: str | Path | None = None) -> Path:

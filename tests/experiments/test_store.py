@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from stormbo.envs import Theta
-from stormbo.experiments.store import TABLE, find, pack, read, unpack, write
+from stormbo.experiments.store import TABLE, find, merge, pack, read, unpack, write
 from stormbo.optim import BayesianOptimization, RandomSearch
 
 FAST = {"num_restarts": 2, "raw_samples": 32, "mc_samples": 64, "n_init": 3, "progress": False}
@@ -114,6 +114,20 @@ def test_an_unpacked_run_resumes_to_a_larger_budget_as_a_straight_run(tmp_path, 
     straight = make(Parts(), budget=9, seed=3, **options).run()
     assert same_history(resumed.history, straight.history)
     assert np.array_equal(resumed.recommended_x, straight.recommended_x)
+
+
+def test_a_resumed_run_merged_into_the_table_is_as_if_packed_with_the_others(experiment, tmp_path):
+    root, frame, runs = experiment
+    write(tmp_path / "store", frame, runs)
+    resumed = tmp_path / "work" / "runs" / "bo-0"
+    unpack(tmp_path / "store", {"optimizer": "bo"}, resumed)
+    BayesianOptimization(Parts(), budget=7, seed=0, out=resumed, resume=True, **FAST).run()  # extended by 2
+    merged = merge(read(tmp_path / "store"), pack(tmp_path / "work", keys={"problem": "parts"}, decision=["O1", "O2"]))
+    shutil.copytree(root / "runs", tmp_path / "all" / "runs", ignore=shutil.ignore_patterns("bo-0"))
+    shutil.copytree(resumed, tmp_path / "all" / "runs" / "bo-0")
+    everything = pack(tmp_path / "all", keys={"problem": "parts"}, decision=["O1", "O2"])
+    pd.testing.assert_frame_equal(merged[0], everything[0], check_exact=True)
+    assert merged[1] == everything[1] and merged[1][0]["run"]["earlier_budgets"] == [5]
 
 
 def test_an_unfinished_run_packs_without_a_result_and_resumes(tmp_path):
