@@ -29,16 +29,16 @@ test-fast: setup
 bench: setup
 	$(PY) benchmarks/envs.py
 
-# docs/results.md: the full tables, every optimizer of the registry (finished runs are read back, so it resumes)
+# docs/results.md: the full tables, every optimizer of the registry; each experiment keeps its runs in one
+# table (results/*/evaluations.csv.gz, runs.json): finished runs are read back, unfinished ones resume
 ALL_OPTIMIZERS := bo,ga,ga-paper,random,tpe,optuna-gp,cmaes,ax,hebo,smac
 # epsilon's 30 seeds: BO, the paper's GA (the paper's pair) and the strongest peer of its 10-seed table
 EPSILON_30 := bo,ga-paper,hebo
 results: setup
-	mkdir -p results/gamma results/epsilon results/uq
-	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma | tee -a results/gamma/compare.log
-	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
-	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 30 --budget 30 --out results/epsilon | tee -a results/epsilon/compare.log
-	$(VENV)/bin/stormbo uq --out results/uq | tee results/uq/uq.log
+	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma
+	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon
+	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 30 --budget 30 --out results/epsilon
+	$(VENV)/bin/stormbo uq --out results/uq
 	$(PY) benchmarks/control.py --out results/control
 	$(PY) -m stormbo.experiments.risk theta
 	$(PY) -m stormbo.experiments.risk gamma

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from stormbo.experiments.risk import read_theta_grid, risk_figure, risk_table, sims_to_reach
 from stormbo.experiments.store import read
 
 REPO = Path(__file__).resolve().parents[1]
@@ -195,12 +196,6 @@ def control_section(root: Path) -> str:
     return "\n".join(lines)
 
 
-def read_theta_grid() -> tuple[np.ndarray, np.ndarray]:
-    """UncertainTheta's empirical grid (``results/uq``): ``n_valves`` openings, ``n_valves x n_storms``."""
-    table = pd.read_csv(RESULTS / "uq" / "empirical_outcomes.csv")
-    return table["valve"].to_numpy(), table.drop(columns="valve").to_numpy()
-
-
 def markdown(table: pd.DataFrame) -> str:
     """A DataFrame as a Markdown table (no tabulate needed)."""
     cols = [table.index.name or ""] + [str(c) for c in table.columns]
@@ -210,57 +205,8 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def paired(frame: pd.DataFrame, approach: str) -> tuple[str, float]:
-    """risk-bo against ``approach`` over the seeds both ran: ``"k/n"`` seeds where risk-bo's
-    empirical CVaR is lower, and the paired Wilcoxon p (NaN: fewer than 2 seeds, or identical)."""
-    from scipy.stats import wilcoxon
-
-    cvar = frame.pivot_table(index="seed", columns="approach", values="cvar")
-    if approach == "risk-bo" or "risk-bo" not in cvar:
-        return "", math.nan
-    both = cvar[["risk-bo", approach]].dropna()
-    diff = both[approach] - both["risk-bo"]
-    p = float(wilcoxon(both["risk-bo"], both[approach]).pvalue) if len(both) > 1 and (diff != 0).any() else math.nan
-    return f"{int((diff > 0).sum())}/{len(both)}", p
-
-
-def risk_table(truth: pd.DataFrame, theta: bool) -> pd.DataFrame:
-    """``stormbo/experiments/risk.py``'s table of one scenario's approaches (one row each) over ``truth``'s seeds."""
-    columns = dict(seeds=("seed", "count"), simulations=("simulations", "median"), cvar_median=("cvar", "median"),
-                   cvar_max=("cvar", "max"))
-    if theta:  # theta's objective is met at a performance of 1 (gamma's has no such mark)
-        columns["storms_met_median"] = ("storms_met", "median")
-    table = truth.groupby("approach").agg(**columns)
-    if theta:
-        table["sims_to_reach_median"] = truth.groupby("approach")["sims_to_reach"].median()
-        table["within_1pct_and_meets_95pct"] = truth.assign(ok=truth.within_1pct & truth.meets_95pct) \
-            .groupby("approach")["ok"].sum()
-    table["risk_bo_lower"], table["p_vs_risk_bo"] = zip(*[paired(truth, a) for a in table.index])
-    return table
-
-
-def sims_to_reach(frame: pd.DataFrame, truth: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray) -> list[float]:
-    """Per row of ``truth``: the simulations until its run first evaluates a decision whose nearest
-    grid opening has an empirical CVaR_0.9 within 1% of the grid's best and meets the objective
-    under at least 95% of the storms; inf if never, NaN without a run (mlhgp-bo picks on the grid)."""
-    from stormbo.acquisition.risk import empirical_risk
-
-    cvar = empirical_risk(outcomes)
-    good = (cvar <= 1.01 * cvar.min()) & ((outcomes <= 1.0 + 1e-12).mean(axis=1) >= 0.95)
-    found = []
-    for r in truth.itertuples():
-        run = frame[(frame.approach == r.approach) & (frame.seed == r.seed)].sort_values("evaluation")
-        if r.approach == "mlhgp-bo" or run.empty:
-            found.append(math.nan)
-            continue
-        hit = np.flatnonzero(good[np.abs(run["1"].to_numpy()[:, None] - grid[None, :]).argmin(axis=1)])
-        per = outcomes.shape[1] if r.approach == "mean-bo" else 1  # one mean-bo evaluation simulates every storm
-        found.append(float((hit[0] + 1) * per) if hit.size else math.inf)
-    return found
-
-
 def risk_section(root: Path) -> str:
-    """The risk-aware experiment of ``stormbo/experiments/risk.py``: each scenario's tables, on common seeds."""
+    """The risk-aware experiment of ``python -m stormbo.experiments.risk``: each scenario's tables, on common seeds."""
     from stormbo.acquisition.risk import empirical_risk
 
     experiment, truth = read(root), pd.read_csv(root / "truth.csv")
@@ -273,7 +219,7 @@ def risk_section(root: Path) -> str:
         theta = scenario == "theta"
         lines += [f"### {scenario}: empirical CVaR_0.9 of the recommended decision over every storm", ""]
         if theta:
-            grid, outcomes = read_theta_grid()
+            grid, outcomes = read_theta_grid(RESULTS / "uq")
             cvar = empirical_risk(outcomes)
             best = float(cvar.min())
             rows["within_1pct"] = rows["cvar"] / best - 1.0 <= 0.01
@@ -296,33 +242,8 @@ def risk_section(root: Path) -> str:
                       "at that point."]
         lines.append("")
         if theta:
-            figure = risk_figure(experiment.frame[(experiment.frame.problem == problem)
-                                                  & (experiment.frame.approach == "risk-bo")], grid, outcomes)
+            figure = save(risk_figure(experiment.frame[(experiment.frame.problem == problem)
+                                                       & (experiment.frame.approach == "risk-bo")], grid, outcomes),
+                          "risk_theta.png")
             lines += [f"![the risk over the decisions, {scenario}](results/{figure.name})", ""]
     return "\n".join(lines)
-
-
-def risk_figure(frame: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray, runs: int = 3) -> Path:
-    """The risk measure over the openings: the grid's empirical CVaR_0.9 against what the GP of
-    each of the first ``runs`` risk-bo runs predicts from its own simulations."""
-    import matplotlib.pyplot as plt
-
-    from stormbo.acquisition.risk import empirical_risk
-    from stormbo.scenarios import UncertainTheta
-    from stormbo.optim.risk_bo import RiskAwareBO
-
-    fig, ax = plt.subplots(figsize=(7.5, 3.4))
-    ax.plot(grid, empirical_risk(outcomes), color="0.25", lw=3.5, alpha=0.5,
-            label="empirical CVaR$_{0.9}$ (the 101 x 20 grid)")
-    with UncertainTheta(max_workers=0) as env:
-        for k, seed in enumerate(sorted(frame["seed"].unique(), key=str)[:runs]):
-            h = frame[frame.seed == seed].sort_values("evaluation")
-            optimizer = RiskAwareBO(env, budget=len(h), seed=0)
-            model = optimizer.fit(h[["1", "storm"]].to_numpy(dtype=float), h["y"].to_numpy(), seed=0)
-            ax.plot(grid, optimizer.predicted_risk(model, grid[:, None], seed=0), color=f"C{k}", lw=0.9,
-                    label=f"predicted by risk-bo-{seed}'s GP ({len(h)} simulations)")
-    ax.set(xlabel="valve opening of P1", ylabel="CVaR$_{0.9}$ over the storms", yscale="log",
-           title="UncertainTheta: the risk over the decisions, empirical and predicted")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, "risk_theta.png")

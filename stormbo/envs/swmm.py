@@ -188,6 +188,12 @@ class SWMMEnv:
         return self.policy.n_params
 
     @property
+    def decision_names(self) -> tuple[str, ...]:
+        """The names of the decision's ``d`` columns: the controlled links (settings held), or
+        ``param_0 ..`` (another policy's parameters)."""
+        return self.controls if self.held else tuple(f"param_{j}" for j in range(self.dim))
+
+    @property
     def bounds(self) -> torch.Tensor:
         """``2 x d`` double tensor: settings lie in [0, 1]."""
         import torch

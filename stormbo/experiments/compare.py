@@ -26,13 +26,14 @@ import math
 import os
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Iterator, Union
 
 import pandas as pd
 
 from stormbo.envs import SWMMEnv
+from stormbo.experiments.saved import Saved as _Saved
 from stormbo.experiments.summary import summarize, summary_markdown
 from stormbo.progress import Progress
 from stormbo.scenarios import make_env
@@ -114,6 +115,8 @@ def compare(
     workers: int | None = None,
     options: dict[str, dict] | None = None,
     progress: bool | None = None,
+    record: str | os.PathLike | None = None,
+    keys: Mapping[str, Any] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     r"""Run every (optimizer, seed) pair and summarize.
 
@@ -135,6 +138,11 @@ def compare(
         progress: Report runs done / total and the best so far per optimizer
             (:class:`stormbo.progress.Progress`: a bar on a terminal, a line now and then in
             a pipe or a log); default None: report, False: silent.
+        record: The directory of the experiment's table (:mod:`stormbo.experiments.store`:
+            ``evaluations.csv.gz`` and ``runs.json``), ``out`` or one above it (default
+            ``out``): several comparisons may share one table, told apart by ``keys``.
+        keys: The runs' keys beside ``problem`` (the env's name), ``optimizer`` and
+            ``seed`` in that table, e.g. ``{"policy": "schedule"}``.
 
     Returns:
         ``(evaluations, summary)``: the tidy DataFrame, one row per evaluation (``optimizer``,
@@ -159,9 +167,12 @@ def compare(
         problem = str(Path(problem).resolve())  # workers may run elsewhere (a shared file system)
     options = options or {}
     with build_env(problem, max_workers=0) as env:  # a clear error now, before any cluster starts
-        name = env.name
-        if out is not None:
-            _check_saved(Path(out).resolve() / "runs", env, optimizers, seeds, budget, options)
+        name, names, flagged = env.name, list(env.decision_names), env.flagged
+        saved = _Saved(out, record, {"problem": name, **(keys or {})}, names)
+        for optimizer in optimizers:
+            for seed in seeds:
+                _check_saved(saved.config(optimizer, seed), saved.where(optimizer, seed), env, optimizer, seed,
+                             budget, options)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="stormbo-compare-") as scratch:
         root = Path(out).resolve() if out is not None else Path(scratch)
@@ -170,10 +181,12 @@ def compare(
         results, todo = {}, []
         for optimizer in optimizers:
             for seed in seeds:
-                finished = _finished(runs / f"{optimizer}-{seed}", budget)
+                finished = (_finished(runs / f"{optimizer}-{seed}", budget)
+                            or saved.finished(optimizer, seed, budget, flagged))
                 if finished is not None:
                     results[(optimizer, seed)] = finished
                 else:
+                    saved.restore(optimizer, seed)  # what the table holds of it, to resume from
                     todo.append((optimizer, seed))
         best: dict[str, float] = {}
         for (optimizer, _), result in results.items():
@@ -184,24 +197,30 @@ def compare(
                 from stormbo.experiments.cluster import client_for  # distributed only when there is work
 
                 bar.update(0, **best)
-                with client_for(client, workers) as dask_client:
-                    futures = {
-                        dask_client.submit(run_one, problem, o, s, budget, str(runs / f"{o}-{s}"), options.get(o),
-                                           key=f"stormbo-{name}-{o}-{s}-{budget}-{time.time_ns()}", pure=False): (o, s)
-                        for o, s in todo
-                    }
-                    for future in _completed(dask_client, futures, watch=client is None, root=root):
-                        optimizer, seed = futures[future]
-                        results[(optimizer, seed)] = result = future.result()
-                        best[optimizer] = min(best.get(optimizer, math.inf), result["best_y"])
-                        bar.update(1, **{optimizer: best[optimizer]})
+                try:
+                    with client_for(client, workers) as dask_client:
+                        futures = {
+                            dask_client.submit(run_one, problem, o, s, budget, str(runs / f"{o}-{s}"), options.get(o),
+                                               key=f"stormbo-{name}-{o}-{s}-{budget}-{time.time_ns()}",
+                                               pure=False): (o, s)
+                            for o, s in todo
+                        }
+                        for future in _completed(dask_client, futures, watch=client is None, root=root):
+                            optimizer, seed = futures[future]
+                            results[(optimizer, seed)] = result = future.result()
+                            saved.finish(optimizer, seed)
+                            best[optimizer] = min(best.get(optimizer, math.inf), result["best_y"])
+                            bar.update(1, **{optimizer: best[optimizer]})
+                finally:
+                    saved.keep_unfinished(todo)  # nothing finished is lost, in the table too
         evaluations = _tidy(results, optimizers, seeds)
         summary = summarize(evaluations)
+        simulated = {(o, s): results[(o, s)]["n_simulated"] for o in optimizers for s in seeds}
         evaluations.attrs.update(name=name, wall_seconds=time.perf_counter() - t0, runs_submitted=len(todo),
                                  runs_skipped=len(optimizers) * len(seeds) - len(todo),
-                                 simulated={f"{o}-{s}": results[(o, s)]["n_simulated"]
-                                            for o in optimizers for s in seeds})
+                                 simulated={f"{o}-{s}": n for (o, s), n in simulated.items()})
         if out is not None:
+            saved.invocation(simulated, evaluations.attrs["wall_seconds"])
             _write(root, name, evaluations, summary, budget)
     return evaluations, summary
 
@@ -241,32 +260,28 @@ def _completed(client: Any, futures: dict, watch: bool, root: Path, poll: float 
                 "repeat the command to resume")
 
 
-def _check_saved(runs: Path, env: SWMMEnv, optimizers: list[str], seeds: list[int], budget: int,
+def _check_saved(saved: dict | None, where: Path, env: SWMMEnv, optimizer: str, seed: int, budget: int,
                  options: dict) -> None:
-    """A clear error, before any simulation, when a run directory holds a run of other
-    settings than the one asked (another default, other options): reading it back as
-    finished would mix two optimizers in one table."""
+    """A clear error, before any simulation, when a run saved (its directory, or the table)
+    is a run of other settings than the one asked (another default, other options): reading
+    it back as finished would mix two optimizers in one table."""
     from stormbo.optim import make_optimizer
 
-    for optimizer in optimizers:
-        for seed in seeds:
-            path = runs / f"{optimizer}-{seed}" / "run.json"
-            if not path.exists():
-                continue
-            saved = json.loads(path.read_text())
-            opt = make_optimizer(optimizer, env, budget, seed, **(options.get(optimizer) or {}))
-            opt._adopt(saved)  # what a resumed run takes over (e.g. BO's initial design size)
-            asked = json.loads(json.dumps({k: v for k, v in opt.config().items() if k != "budget"}))
-            saved_budget = saved.pop("budget", None)
-            saved.pop("earlier_budgets", None)
-            if saved != asked:
-                diff = {k: (saved.get(k), asked.get(k)) for k in sorted(set(saved) | set(asked))
-                        if saved.get(k) != asked.get(k)}
-                raise ValueError(f"{path.parent} holds a run of other settings than asked; differences (saved, "
-                                 f"asked): {diff}. Move it away (or choose another --out) to recompute it")
-            if saved_budget is not None and saved_budget > budget:
-                raise ValueError(f"{path.parent} holds a run of budget {saved_budget}, more than the {budget} "
-                                 "asked: ask for that budget, or choose another --out")
+    if saved is None:
+        return
+    saved = dict(saved)
+    opt = make_optimizer(optimizer, env, budget, seed, **(options.get(optimizer) or {}))
+    opt._adopt(saved)  # what a resumed run takes over (e.g. BO's initial design size)
+    asked = json.loads(json.dumps({k: v for k, v in opt.config().items() if k != "budget"}))
+    saved_budget = saved.pop("budget", None)
+    saved.pop("earlier_budgets", None)
+    if saved != asked:
+        diff = {k: (saved.get(k), asked.get(k)) for k in sorted(set(saved) | set(asked)) if saved.get(k) != asked.get(k)}
+        raise ValueError(f"{where} holds a run of other settings than asked; differences (saved, asked): {diff}. "
+                         "Move it away (or choose another --out) to recompute it")
+    if saved_budget is not None and saved_budget > budget:
+        raise ValueError(f"{where} holds a run of budget {saved_budget}, more than the {budget} asked: ask for that "
+                         "budget, or choose another --out")
 
 
 def _finished(run: Path, budget: int) -> dict | None:
@@ -301,7 +316,6 @@ def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFra
 
     from stormbo.plotting import plot_convergence
 
-    evaluations.to_csv(root / "evaluations.csv", index=False)
     summary.to_csv(root / "summary.csv", index=False)
     (root / "summary.md").write_text(summary_markdown(summary, name, budget))
     histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}

@@ -1,9 +1,11 @@
 r"""The closed-loop experiment: optimizers tuning policies on scenarios, over seeds and budgets.
 
 Each (scenario, policy) pair is one :func:`stormbo.experiments.compare` at the largest budget,
-in ``OUT/SCENARIO/POLICY/`` (its runs, tables and plots), so the experiment resumes as
-``compare`` does: finished runs are read back, an interrupted run continues from its
-persisted evaluations, a larger budget extends the runs. The smaller budgets are read off
+in ``OUT/SCENARIO/POLICY/`` (its tables and plots; its runs under way), all of them in one
+table ``OUT/evaluations.csv.gz`` (:mod:`stormbo.experiments.store`, keyed by ``problem``,
+``policy``, ``optimizer``, ``seed``), so the experiment resumes as ``compare`` does:
+finished runs are read back, an interrupted run continues from its saved evaluations, a
+larger budget extends the runs. The smaller budgets are read off
 the same runs, as the best of their first ``b`` simulations: for BO with ``q = 1`` (its
 Sobol design of 5 points for every budget of at least 10), random search, the GAs and TPE
 that is exactly the run of budget ``b``. ``OUT/summary.csv`` holds one row per scenario,
@@ -26,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from stormbo.control.registry import POLICIES, with_policy
+from stormbo.experiments.store import read, save
 
 __all__ = ["PolicyProblem", "run_experiment", "best_at_budgets", "SUMMARY_COLUMNS"]
 
@@ -121,13 +124,17 @@ def run_experiment(out: str | os.PathLike, experiments: Mapping[str, Iterable[st
             for policy in policies:
                 where = root / Path(str(scenario)).stem / policy
                 evaluations, _ = compare(PolicyProblem(str(scenario), policy), list(optimizers), seeds,
-                                         per_scenario[scenario][-1], client=dask_client, out=where, progress=progress)
+                                         per_scenario[scenario][-1], client=dask_client, out=where, progress=progress,
+                                         record=root, keys={"policy": policy})
                 frame = best_at_budgets(evaluations, per_scenario[scenario])
                 frame.insert(0, "policy", policy)
                 frame.insert(0, "scenario", Path(str(scenario)).stem)
                 frames.append(frame)
     summary = pd.concat(frames, ignore_index=True)[SUMMARY_COLUMNS]
-    root.mkdir(parents=True, exist_ok=True)
+    plan = {Path(str(s)).stem: {"policies": list(p), "budgets": per_scenario[s]} for s, p in experiments.items()}
+    planned = [i["experiments"] for i in read(root).invocations if "experiments" in i]
+    if not planned or planned[-1] != plan:  # what the tables report: each scenario's policies and budgets
+        save(root, [], {"experiments": plan})
     path = root / "summary.csv"
     ran = {(Path(str(s)).stem, p) for s, policies in experiments.items() for p in policies}
     kept = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=SUMMARY_COLUMNS)

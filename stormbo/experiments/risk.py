@@ -1,15 +1,15 @@
-"""Risk-aware BO against the other ways to a robust decision (issue 15), resumable.
+"""Risk-aware BO against the other ways to a robust decision, resumable.
 
     nice -n 19 python -m stormbo.experiments.risk theta --seeds 0-9 [--approaches risk-bo,risk-bo-random,...]
     nice -n 19 python -m stormbo.experiments.risk gamma --seeds 0-9
 
-Each (approach, seed) is one run in ``results/risk/<scenario>/<approach>-<seed>/`` (the
-optimizer's own files, resumed if killed) plus ``truth.json``: the recommended decision
-simulated under every storm (``evaluate_storms``) and its empirical risk. A run whose
-``truth.json`` exists is skipped, so the script can be killed and started again.
-``results/risk/<scenario>/summary.csv`` and ``summary.md`` are rewritten from whatever
-runs exist (with the runs of ``noverify/``: risk-bo before its verification phase, the same
-searches up to its last ``budget // 10`` simulations, which the verified runs resumed).
+Each (approach, seed) is one optimizer run, kept in the experiment's table ``OUT/evaluations.csv.gz``
+(:mod:`stormbo.experiments.store`: keys ``problem`` (``uncertain-theta``, ``uncertain-gamma``),
+``approach``, ``optimizer``, ``seed``) once it finishes, in ``OUT/<scenario>/<approach>-<seed>/``
+while it runs (resumed from there if killed, or from the table in a fresh checkout), and one
+row of ``OUT/truth.csv``: the recommended decision simulated under every storm
+(``evaluate_storms``) and its empirical risk. A (problem, approach, seed) with a row in
+``truth.csv`` is done, so the command can be killed and started again.
 
 Approaches (``--budget`` simulations each unless said):
 
@@ -19,13 +19,13 @@ Approaches (``--budget`` simulations each unless said):
   largest posterior sd (what the storm rule is measured against);
 - ``mean-bo``: BO (GP, no transform) on the ensemble mean, 20 simulations per decision,
   ``budget // n_storms`` decisions; its recommendation is the best evaluated mean;
-- ``mlhgp-bo`` (theta): today's UQ pipeline, MLH-GP BO on one random storm each, 200
+- ``mlhgp-bo`` (theta): the UQ pipeline, MLH-GP BO on one random storm each, 200
   simulations, then the MLH-GP's risk-aware decision on the 101-point grid (its 0.9 quantile);
 - ``nominal-bo`` (gamma): BO on the nominal storm alone (``nominal_storm()``), 30 simulations.
 
 ``sims_to_reach`` (theta): the simulations until a run first evaluates a decision whose
 nearest grid opening has an empirical CVaR_0.9 within 1% of the grid's best and meets the
-objective under at least 95% of the storms (the issue's mark).
+objective under at least 95% of the storms.
 
 The empirical truth for theta's grid is read from ``results/uq/empirical_outcomes.csv``
 (101 openings x 20 storms, never recomputed here). A decision "meets the objective" under a
@@ -35,7 +35,6 @@ storm when its performance is at most 1 (theta: no flooding, outflow never above
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -45,16 +44,20 @@ import pandas as pd
 import torch
 
 from stormbo.acquisition.risk import empirical_risk
+from stormbo.experiments.store import kept, read
 from stormbo.optim import BayesianOptimization
 from stormbo.optim.risk_bo import RiskAwareBO
 from stormbo.scenarios import UncertainTheta
 from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
 
-ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
+__all__ = ["run", "run_one", "risk_table", "sims_to_reach", "risk_figure", "read_theta_grid", "TRUTH"]
+
 DEFAULT_BUDGET = {"theta": 100, "gamma": 300}
 DEFAULT_Q = {"theta": 1, "gamma": 5}  # gamma's 300 simulations: 5 (decision, storm) pairs an iteration
 DEFAULT_APPROACHES = {"theta": "risk-bo,risk-bo-random,mean-bo,mlhgp-bo",
                       "gamma": "risk-bo,risk-bo-random,mean-bo,nominal-bo"}
+#: The table of every run's recommended decision under every storm, in the experiment's directory.
+TRUTH = "truth.csv"
 
 
 class EnsembleMean:
@@ -68,7 +71,11 @@ class EnsembleMean:
         return torch.as_tensor(self.env.evaluate_storms(np.asarray(X)).mean(axis=1, keepdims=True))
 
 
-def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, workers: int, q: int = 1) -> dict:
+def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, workers: int, q: int = 1,
+            grid_from: Path = Path("results/uq")) -> dict:
+    r"""One approach's run (in ``out``, resumed if it holds part of it) and its decision under
+    every storm: plain data (``x``, ``simulations``, ``outcomes`` (``n_storms``), ``cvar``,
+    ``storms_met`` for theta, ``predicted_cvar`` for risk-bo, ``seconds``)."""
     env = UncertainTheta(max_workers=workers) if scenario == "theta" else UncertainGamma(max_workers=workers)
     t0 = time.perf_counter()
     info: dict = {"approach": approach, "seed": seed}
@@ -95,7 +102,7 @@ def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, wor
 
             X, y, _, _ = bo_samples(env, budget=200, seed=seed, model_options={"input_warping": True, "max_iter": 3},
                                     progress=False)
-            grid, outcomes = read_theta_grid()
+            grid, outcomes = read_theta_grid(grid_from)
             model = fit_model("mlhgp", X, y, seed=seed, input_warping=True)
             decision = model_recommendation(predict(model, grid), grid, outcomes, quantile=0.9)
             x, sims = np.array([decision["valve"]]), 200
@@ -109,67 +116,39 @@ def run_one(scenario: str, approach: str, seed: int, budget: int, out: Path, wor
     return info
 
 
-def read_theta_grid() -> tuple[np.ndarray, np.ndarray]:
-    table = pd.read_csv(ROOT / "results" / "uq" / "empirical_outcomes.csv")
+def run(scenario: str, seeds: list[int], approaches: list[str], budget: int, out: Path, workers: int = 1,
+        q: int = 1, grid_from: Path = Path("results/uq")) -> pd.DataFrame:
+    r"""Run (or resume) every approach x seed not yet in ``OUT/truth.csv``; returns ``truth.csv``."""
+    out, problem = Path(out), f"uncertain-{scenario}"
+    truth = pd.read_csv(out / TRUTH) if (out / TRUTH).exists() else pd.DataFrame(columns=["problem", "approach", "seed"])
+    with (UncertainTheta if scenario == "theta" else UncertainGamma)(max_workers=0) as env:
+        names = list(env.decision_names)
+    for seed in seeds:
+        for approach in approaches:
+            if ((truth.problem == problem) & (truth.approach == approach) & (truth.seed == seed)).any():
+                continue
+            where, key = out / scenario / f"{approach}-{seed}", {"problem": problem, "approach": approach, "seed": seed}
+            decision = names + ["storm"] if approach.startswith("risk-bo") else names
+            with kept(out, where, key, decision):  # resumed from the table, kept there (mlhgp-bo has no run)
+                info = run_one(scenario, approach, seed, budget, where, workers, q, grid_from)
+            row = {"problem": problem, "approach": approach, "seed": seed, "simulations": info["simulations"],
+                   "predicted_cvar": info.get("predicted_cvar", math.nan), "cvar": info["cvar"],
+                   "storms_met": info.get("storms_met", math.nan), "n_storms": info["n_storms"],
+                   "seconds": info["seconds"], **dict(zip(names, info["x"])),
+                   **{f"storm_{k:02d}": v for k, v in enumerate(info["outcomes"])}}
+            truth = pd.concat([truth, pd.DataFrame([row])], ignore_index=True)
+            truth.to_csv(out / TRUTH, index=False)
+            met = f" met {info['storms_met']}/{info['n_storms']}" if "storms_met" in info else ""
+            print(f"{scenario} {approach} seed {seed}: x={np.round(info['x'], 4).tolist()} "
+                  f"CVaR_0.9={info['cvar']:.6g}{met} ({info['seconds']:.0f} s)", flush=True)
+    return truth
+
+
+def read_theta_grid(root: Path = Path("results/uq")) -> tuple[np.ndarray, np.ndarray]:
+    r"""The uq experiment's grid (``root/empirical_outcomes.csv``): openings (``n``) and their
+    outcomes under every storm (``n x n_storms``)."""
+    table = pd.read_csv(Path(root) / "empirical_outcomes.csv")
     return table["valve"].to_numpy(), table.drop(columns="valve").to_numpy()
-
-
-def sims_to_reach(run: Path, approach: str, grid: np.ndarray, outcomes: np.ndarray) -> float:
-    """Simulations until the run first evaluates a decision whose nearest grid opening
-    meets the issue's mark: empirical CVaR_0.9 within 1% of the grid's best and the objective
-    met under at least 95% of the storms; inf if it never does, NaN for approaches whose runs
-    do not search the decision itself (mlhgp-bo picks on the grid)."""
-    history = run / "history.csv"
-    if approach == "mlhgp-bo" or not history.exists():
-        return math.nan
-    cvar = empirical_risk(outcomes)
-    good = (cvar <= 1.01 * cvar.min()) & ((outcomes <= 1.0 + 1e-12).mean(axis=1) >= 0.95)
-    x = pd.read_csv(history)["x_0"].to_numpy()
-    hit = np.flatnonzero(good[np.abs(x[:, None] - grid[None, :]).argmin(axis=1)])
-    n_storms = outcomes.shape[1]
-    per = n_storms if approach == "mean-bo" else 1  # one mean-bo evaluation simulates every storm
-    return float((hit[0] + 1) * per) if hit.size else math.inf
-
-
-def summarize(scenario: str, base: Path) -> pd.DataFrame:
-    rows = [{**json.loads(p.read_text()), "run": str(p.parent)} for p in sorted(base.glob("*/truth.json"))]
-    for p in sorted(base.glob("noverify/*/truth.json")):  # risk-bo before its verification phase
-        row = json.loads(p.read_text())
-        rows.append({**row, "approach": f"{row['approach']}, no verification", "run": str(p.parent)})
-    if not rows:
-        return pd.DataFrame()
-    frame = pd.DataFrame(rows)
-    lines = [f"# {scenario}: empirical CVaR_0.9 of the recommended decision over every storm", ""]
-    if scenario == "theta":
-        grid, outcomes = read_theta_grid()
-        cvar = empirical_risk(outcomes)
-        best = float(cvar.min())
-        frame["gap"] = frame["cvar"] / best - 1.0
-        frame["within_1pct"] = frame["gap"] <= 0.01
-        frame["meets_95pct"] = frame["storms_met"] >= 0.95 * frame["n_storms"]
-        frame["sims_to_reach"] = [sims_to_reach(Path(r.run), r.approach, grid, outcomes) for r in frame.itertuples()]
-        lines.append(f"Grid (results/uq, 101 openings): best CVaR_0.9 {best:.6f} at "
-                     f"{', '.join(f'{v:.2f}' for v in grid[cvar <= best + 1e-12])}.")
-        lines.append("")
-    columns = dict(seeds=("seed", "count"), simulations=("simulations", "median"), cvar_median=("cvar", "median"),
-                   cvar_max=("cvar", "max"))
-    if scenario == "theta":  # theta's objective is met at a performance of 1 (gamma's has no such mark)
-        columns["storms_met_median"] = ("storms_met", "median")
-    table = frame.groupby("approach").agg(**columns)
-    if scenario == "theta":
-        table["sims_to_reach_median"] = frame.groupby("approach")["sims_to_reach"].median()
-        table["within_1pct_and_meets_95pct"] = frame.assign(ok=frame.within_1pct & frame.meets_95pct) \
-            .groupby("approach")["ok"].sum()
-    table["risk_bo_lower"], table["p_vs_risk_bo"] = zip(*[paired(frame, a) for a in table.index])
-    lines.append(markdown(table))
-    lines += ["", "*risk_bo_lower*: the seeds (of those both ran) where risk-bo's decision has the lower "
-              "empirical CVaR_0.9; *p_vs_risk_bo*: the paired two-sided Wilcoxon signed-rank test over them."]
-    if frame["approach"].str.endswith(", no verification").any():
-        lines += ["", "*no verification*: risk-bo's runs before its last `budget // 10` simulations verified the "
-                  "incumbent (`results/risk/<scenario>/noverify/`); the verified runs resume them at that point."]
-    frame.drop(columns=["outcomes", "run"]).to_csv(base / "summary.csv", index=False)
-    (base / "summary.md").write_text("\n".join(lines) + "\n")
-    return table
 
 
 def paired(frame: pd.DataFrame, approach: str) -> tuple[str, float]:
@@ -177,10 +156,8 @@ def paired(frame: pd.DataFrame, approach: str) -> tuple[str, float]:
     empirical CVaR is lower, and the paired Wilcoxon p (NaN: fewer than 2 seeds, or identical)."""
     from scipy.stats import wilcoxon
 
-    if approach == "risk-bo":
-        return "", math.nan
     cvar = frame.pivot_table(index="seed", columns="approach", values="cvar")
-    if "risk-bo" not in cvar:
+    if approach == "risk-bo" or "risk-bo" not in cvar:
         return "", math.nan
     both = cvar[["risk-bo", approach]].dropna()
     diff = both[approach] - both["risk-bo"]
@@ -188,40 +165,64 @@ def paired(frame: pd.DataFrame, approach: str) -> tuple[str, float]:
     return f"{int((diff > 0).sum())}/{len(both)}", p
 
 
-def figure_theta(base: Path, path: Path, runs: int = 3) -> Path:
-    """The risk measure over the openings: the grid's empirical CVaR_0.9 against what the GP of
-    each of the first ``runs`` risk-bo runs predicts from its own simulations."""
-    import matplotlib
+def risk_table(truth: pd.DataFrame, theta: bool) -> pd.DataFrame:
+    """One scenario's approaches (one row each) over ``truth``'s seeds: seeds, simulations, the
+    empirical CVaR_0.9 (median, max), for theta the storms met and ``sims_to_reach`` (columns
+    ``storms_met``, ``within_1pct``, ``meets_95pct``, ``sims_to_reach`` of ``truth``), and the
+    paired comparison with risk-bo."""
+    columns = dict(seeds=("seed", "count"), simulations=("simulations", "median"), cvar_median=("cvar", "median"),
+                   cvar_max=("cvar", "max"))
+    if theta:  # theta's objective is met at a performance of 1 (gamma's has no such mark)
+        columns["storms_met_median"] = ("storms_met", "median")
+    table = truth.groupby("approach").agg(**columns)
+    if theta:
+        table["sims_to_reach_median"] = truth.groupby("approach")["sims_to_reach"].median()
+        table["within_1pct_and_meets_95pct"] = truth.assign(ok=truth.within_1pct & truth.meets_95pct) \
+            .groupby("approach")["ok"].sum()
+    table["risk_bo_lower"], table["p_vs_risk_bo"] = zip(*[paired(truth, a) for a in table.index])
+    return table
 
-    matplotlib.use("Agg")
+
+def sims_to_reach(frame: pd.DataFrame, truth: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray) -> list[float]:
+    """Per row of ``truth``: the simulations until its run (its rows of the table ``frame``) first
+    evaluates a decision whose nearest grid opening has an empirical CVaR_0.9 within 1% of the
+    grid's best and meets the objective under at least 95% of the storms; inf if never, NaN
+    without a run (mlhgp-bo picks on the grid)."""
+    cvar = empirical_risk(outcomes)
+    good = (cvar <= 1.01 * cvar.min()) & ((outcomes <= 1.0 + 1e-12).mean(axis=1) >= 0.95)
+    found = []
+    for r in truth.itertuples():
+        run = frame[(frame.approach == r.approach) & (frame.seed == r.seed)].sort_values("evaluation")
+        if r.approach == "mlhgp-bo" or run.empty:
+            found.append(math.nan)
+            continue
+        hit = np.flatnonzero(good[np.abs(run["1"].to_numpy()[:, None] - grid[None, :]).argmin(axis=1)])
+        per = outcomes.shape[1] if r.approach == "mean-bo" else 1  # one mean-bo evaluation simulates every storm
+        found.append(float((hit[0] + 1) * per) if hit.size else math.inf)
+    return found
+
+
+def risk_figure(frame: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray, runs: int = 3):
+    """The risk measure over the openings: the grid's empirical CVaR_0.9 against what the GP of
+    each of the first ``runs`` risk-bo runs (their rows of the table ``frame``) predicts from its
+    own simulations; returns the matplotlib Figure."""
     import matplotlib.pyplot as plt
 
-    grid, outcomes = read_theta_grid()
     fig, ax = plt.subplots(figsize=(7.5, 3.4))
-    ax.plot(grid, empirical_risk(outcomes), color="0.25", lw=3.5, alpha=0.5, label="empirical CVaR$_{0.9}$ (the 101 x 20 grid)")
+    ax.plot(grid, empirical_risk(outcomes), color="0.25", lw=3.5, alpha=0.5,
+            label="empirical CVaR$_{0.9}$ (the 101 x 20 grid)")
     with UncertainTheta(max_workers=0) as env:
-        for k, history in enumerate(sorted(base.glob("risk-bo-[0-9]*/history.csv"))[:runs]):
-            h = pd.read_csv(history)
+        for k, seed in enumerate(sorted(frame["seed"].unique(), key=str)[:runs]):
+            h = frame[frame.seed == seed].sort_values("evaluation")
             optimizer = RiskAwareBO(env, budget=len(h), seed=0)
-            model = optimizer.fit(h[["x_0", "storm"]].to_numpy(dtype=float), h["y"].to_numpy(), seed=0)
+            model = optimizer.fit(h[["1", "storm"]].to_numpy(dtype=float), h["y"].to_numpy(), seed=0)
             ax.plot(grid, optimizer.predicted_risk(model, grid[:, None], seed=0), color=f"C{k}", lw=0.9,
-                    label=f"predicted by {history.parent.name}'s GP ({len(h)} simulations)")
+                    label=f"predicted by risk-bo-{seed}'s GP ({len(h)} simulations)")
     ax.set(xlabel="valve opening of P1", ylabel="CVaR$_{0.9}$ over the storms", yscale="log",
            title="UncertainTheta: the risk over the decisions, empirical and predicted")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def markdown(table: pd.DataFrame) -> str:
-    """A DataFrame as a Markdown table (no tabulate needed)."""
-    cols = [table.index.name or ""] + [str(c) for c in table.columns]
-    cell = lambda v: f"{v:.6g}" if isinstance(v, (float, np.floating)) else str(v)
-    rows = [[str(i)] + [cell(v) for v in r] for i, r in zip(table.index, table.itertuples(index=False))]
-    return "\n".join(["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)] + ["| " + " | ".join(r) + " |" for r in rows])
+    return fig
 
 
 def seeds_of(text: str) -> list[int]:
@@ -240,25 +241,21 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=None)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--q", type=int, default=None, help="risk-bo's pairs an iteration (default: theta 1, gamma 5)")
-    parser.add_argument("--out", default=str(ROOT / "results" / "risk"))
+    parser.add_argument("--out", default="results/risk")
+    parser.add_argument("--grid", default="results/uq", help="the uq experiment's directory (theta's grid)")
     args = parser.parse_args()
-    budget = args.budget or DEFAULT_BUDGET[args.scenario]
-    base = Path(args.out) / args.scenario
-    for seed in seeds_of(args.seeds):
-        for approach in (args.approaches or DEFAULT_APPROACHES[args.scenario]).split(","):
-            run = base / f"{approach}-{seed}"
-            if (run / "truth.json").exists():
-                continue
-            info = run_one(args.scenario, approach, seed, budget, run, args.workers, args.q or DEFAULT_Q[args.scenario])
-            run.mkdir(parents=True, exist_ok=True)
-            (run / "truth.json").write_text(json.dumps(info, indent=2))
-            met = f" met {info['storms_met']}/{info['n_storms']}" if "storms_met" in info else ""
-            print(f"{args.scenario} {approach} seed {seed}: x={np.round(info['x'], 4).tolist()} "
-                  f"CVaR_0.9={info['cvar']:.6g}{met} ({info['seconds']:.0f} s)", flush=True)
-            summarize(args.scenario, base)
-    print(summarize(args.scenario, base).to_string())
-    if args.scenario == "theta" and any(base.glob("risk-bo-[0-9]*/history.csv")):
-        print("figure:", figure_theta(base, ROOT / "docs" / "results" / "risk_theta.png"))
+    approaches = (args.approaches or DEFAULT_APPROACHES[args.scenario]).split(",")
+    truth = run(args.scenario, seeds_of(args.seeds), approaches, args.budget or DEFAULT_BUDGET[args.scenario],
+                Path(args.out), args.workers, args.q or DEFAULT_Q[args.scenario], Path(args.grid))
+    rows = truth[truth.problem == f"uncertain-{args.scenario}"]
+    if args.scenario == "theta":
+        grid, outcomes = read_theta_grid(Path(args.grid))
+        best = float(empirical_risk(outcomes).min())
+        rows = rows.assign(within_1pct=rows["cvar"] / best - 1.0 <= 0.01,
+                           meets_95pct=rows["storms_met"] >= 0.95 * rows["n_storms"],
+                           sims_to_reach=sims_to_reach(read(args.out).frame.query("problem == 'uncertain-theta'"),
+                                                       rows, grid, outcomes))
+    print(risk_table(rows, args.scenario == "theta").to_string())
 
 
 if __name__ == "__main__":

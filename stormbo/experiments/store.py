@@ -37,10 +37,13 @@ without simulating again what the table holds.
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import io
 import json
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import os
+import shutil
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path, PurePosixPath
 from typing import Any, NamedTuple
 
@@ -49,7 +52,8 @@ import pandas as pd
 
 from stormbo.optim.log import EvaluationLog, read_log
 
-__all__ = ["KEY_ORDER", "RUNS", "TABLE", "Experiment", "find", "merge", "pack", "read", "unpack", "write"]
+__all__ = ["KEY_ORDER", "RUNS", "TABLE", "Experiment", "find", "merge", "pack", "kept", "read", "rows", "save", "unpack",
+           "write"]
 
 #: The table's file and the runs' file in an experiment's directory.
 TABLE, RUNS = "evaluations.csv.gz", "runs.json"
@@ -223,9 +227,78 @@ def write(out: str | Path, frame: pd.DataFrame, runs: list[dict], invocations: I
     buffer = io.BytesIO()
     with gzip.GzipFile(filename="", mode="wb", fileobj=buffer, compresslevel=9, mtime=0) as stream:
         stream.write(frame.to_csv(index=False, lineterminator="\n").encode())
-    (out / TABLE).write_bytes(buffer.getvalue())
     data = {"runs": list(runs), "invocations": list(invocations)}
-    (out / RUNS).write_text(json.dumps(data, indent=1) + "\n")
+    for name, content in ((TABLE, buffer.getvalue()), (RUNS, (json.dumps(data, indent=1) + "\n").encode())):
+        tmp = out / f".{name}.tmp"  # each file replaced whole: a kill leaves the old one or the new one
+        tmp.write_bytes(content)
+        os.replace(tmp, out / name)
+
+
+def save(out: str | Path, runs: Iterable[tuple[str | Path, Mapping[str, Any], Sequence[str]]],
+         invocation: Mapping[str, Any] | None = None) -> Experiment:
+    r"""Pack run directories into the experiment stored in ``out``, in place of their old rows.
+
+    What a writer calls as its runs progress (a finished run, or an unfinished one whose
+    evaluations so far should not be lost), and once at the end with its ``invocation``.
+
+    Args:
+        out: The experiment's directory (created; ``evaluations.csv.gz`` and ``runs.json``
+            read if they exist).
+        runs: ``(run_dir, key, decision)`` per run: its directory (under ``out``), its keys
+            (``problem``, ``optimizer``, ``seed`` and the experiment's own) and the names of
+            its decision's columns.
+        invocation: A record of the command to add to ``invocations`` (plain data: e.g.
+            ``command``, ``runs`` (the keys it simulated), ``simulated``, ``read_back``,
+            ``seconds``), or None.
+
+    Returns:
+        The experiment as now stored.
+    """
+    out = Path(out)
+    stored = read(out) if (out / RUNS).exists() else Experiment(pd.DataFrame(), [], [])
+    frame, records = stored.frame, stored.runs
+    for run_dir, key, decision in runs:
+        relative = Path(run_dir).resolve().relative_to(out.resolve()).as_posix()
+        new = pack(out, pattern=f"{relative}/run.json", keys=dict(key), decision=list(decision))
+        frame, records = merge((frame, records), new) if records else new
+    invocations = list(stored.invocations) + ([dict(invocation)] if invocation is not None else [])
+    write(out, frame, records, invocations)
+    return Experiment(frame, records, invocations)
+
+
+@contextlib.contextmanager
+def kept(out: str | Path, where: str | Path, key: Mapping[str, Any], decision: Sequence[str]) -> Iterator[Path]:
+    r"""A run's scratch directory ``where`` (under ``out``) while an optimizer runs it there.
+
+    Before: the table's evaluations of the run (``key``: its keys but ``optimizer`` and
+    ``seed``, which its ``run.json`` gives; ``problem`` included) are unpacked into ``where``
+    unless it holds the run already, so ``resume=True`` continues it. After: the run is packed
+    into the table (:func:`save`, ``decision`` naming its columns) and ``where`` removed; if the
+    block fails, the run is packed all the same and ``where`` kept.
+    """
+    out, where = Path(out), Path(where)
+    if not (where / "run.json").exists() and (out / RUNS).exists():
+        stored = [r for r in read(out).runs if all(r["key"].get(k) == v for k, v in key.items())]
+        if len(stored) == 1:
+            unpack(out, stored[0]["key"], where)
+    try:
+        yield where
+    finally:
+        if (where / "run.json").exists():
+            save(out, [(where, key, decision)])
+    shutil.rmtree(where, ignore_errors=True)
+
+
+def rows(experiment: Experiment, key: Mapping[str, Any]) -> pd.DataFrame:
+    r"""The rows of one run (:func:`find`'s ``key``) in evaluation order, its own columns only."""
+    record = find(experiment.runs, key)
+    frame = experiment.frame
+    mask = np.ones(len(frame), dtype=bool)
+    for name, value in record["key"].items():
+        mask &= (frame[name] == value).to_numpy()
+    columns = (["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]]
+               + [f"constraint {n}" for n in record["constraints"]] + list(TAIL))
+    return frame.loc[mask, columns].sort_values("evaluation").reset_index(drop=True)
 
 
 def read(out: str | Path) -> Experiment:

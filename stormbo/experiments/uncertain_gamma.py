@@ -1,7 +1,7 @@
 r"""UncertainGamma: does the decision tuned to the design storm hold under the ensemble?
 
-Three steps, each resumable (re-running skips what is on disk), all under
-``results/uncertain-gamma/``::
+Three steps, each resumable (re-running skips what the experiment's table holds), all under
+``results/uncertain-gamma/`` (the runs in its table, :mod:`stormbo.experiments.store`)::
 
     nice -n 19 python -m stormbo.experiments.uncertain_gamma nominal --seeds 0-2      # BO on the design storm, 30 sims
     nice -n 19 python -m stormbo.experiments.uncertain_gamma robust --budget 100      # BO on the ensemble's CVaR_0.9
@@ -10,11 +10,11 @@ Three steps, each resumable (re-running skips what is on disk), all under
 
 - ``nominal``: :class:`stormbo.optim.BayesianOptimization` (default options, budget 30) on
   ``UncertainGamma(storms=nominal_storm())``, the 3.75 in SCS Type II 6-h design storm on
-  every gage: the decision ``x_nom`` of each seed (``nominal-bo-<seed>/``).
+  every gage: the decision ``x_nom`` of each seed (approach ``nominal-bo``).
 - ``robust``: the same BO (default options) on the empirical CVaR_0.9 of a decision over
   the 20 storms of ``UncertainGamma()`` (one evaluation = 20 simulations; every
-  decision's 20 outcomes are appended to ``robust-bo/outcomes.csv``): ``x_rob``, the
-  best CVaR evaluated (``robust-bo/``).
+  decision's 20 outcomes are appended to ``robust_outcomes.csv``): ``x_rob``, the
+  best CVaR evaluated (approach ``robust-bo``).
 - ``report``: every ``x_nom`` and ``x_rob`` under every storm: CVaR_0.9 (mean of the worst
   2 of 20), the storms each *meets* (no flooding at basins 1..4: the failure gamma's 1e4
   weight says matters most), the storms after which the basins are drained (at most 0.1 ft
@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
-
 from stormbo.envs.storm_env import StormEnsembleEnv
+from stormbo.experiments.store import RUNS, kept, read
 from stormbo.objectives import FinalDepth, Flooding
 from stormbo.optim import BayesianOptimization
 from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
 
+ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
 OUT = ROOT / "results" / "uncertain-gamma"
 ALPHA = 0.9
 
@@ -92,30 +92,38 @@ def violations_env(term: str, storms=None) -> StormEnsembleEnv:
     return env
 
 
+def _runs(approach: str) -> list[dict]:
+    """The finished runs of ``approach`` in the experiment's table."""
+    if not (OUT / RUNS).exists():
+        return []
+    return [r for r in read(OUT).runs if r["key"].get("approach") == approach and r["result"] is not None]
+
+
 def run_nominal(seeds: list[int]) -> None:
-    for seed in seeds:
-        out = OUT / f"nominal-bo-{seed}"
+    done = {r["key"]["seed"] for r in _runs("nominal-bo")}
+    for seed in (s for s in seeds if s not in done):
         t0 = time.perf_counter()
-        with UncertainGamma(storms=nominal_storm(), max_workers=0) as env:
+        key = {"problem": "uncertain-gamma", "approach": "nominal-bo"}
+        with UncertainGamma(storms=nominal_storm(), max_workers=0) as env, \
+                kept(OUT, OUT / f"nominal-bo-{seed}", key, env.decision_names) as out:
             result = BayesianOptimization(env, budget=30, seed=seed, out=out, resume=True, progress=False).run()
         print(f"nominal seed {seed}: x {np.round(result.recommended_x, 4).tolist()} y {result.best_y:.6g} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
 def run_robust(budget: int, seed: int) -> None:
-    out = OUT / "robust-bo"
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with UncertainGamma(max_workers=0) as env:
-        result = BayesianOptimization(EnsembleCVaR(env, out / "outcomes.csv"), budget=budget, seed=seed, out=out,
-                                      resume=True, progress=False).run()
+    key = {"problem": "uncertain-gamma", "approach": "robust-bo"}
+    with UncertainGamma(max_workers=0) as env, kept(OUT, OUT / "robust-bo", key, env.decision_names) as out:
+        result = BayesianOptimization(EnsembleCVaR(env, OUT / "robust_outcomes.csv"), budget=budget, seed=seed,
+                                      out=out, resume=True, progress=False).run()
     print(f"robust: x {np.round(result.best_x, 4).tolist()} CVaR {result.best_y:.6g} "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
 def robust_best() -> tuple[np.ndarray, np.ndarray]:
-    """The decision of lowest CVaR in ``robust-bo/outcomes.csv`` and its outcomes."""
-    with open(OUT / "robust-bo" / "outcomes.csv", newline="") as f:
+    """The decision of lowest CVaR in ``robust_outcomes.csv`` and its outcomes."""
+    with open(OUT / "robust_outcomes.csv", newline="") as f:
         rows = list(csv.reader(f))[1:]
     values = np.array([[float(v) for v in r] for r in rows])
     best = int(np.argmin(values[:, 4]))
@@ -125,11 +133,10 @@ def robust_best() -> tuple[np.ndarray, np.ndarray]:
 def report() -> dict:
     rows = []
     x_rob, z_rob = robust_best()
-    n_robust = sum(1 for _ in open(OUT / "robust-bo" / "outcomes.csv")) - 1
+    n_robust = sum(1 for _ in open(OUT / "robust_outcomes.csv")) - 1
     decisions = [("robust-bo", None, x_rob)]
-    for path in sorted(OUT.glob("nominal-bo-*/result.json")):
-        seed = int(path.parent.name.rsplit("-", 1)[1])
-        decisions.append(("nominal-bo", seed, np.array(json.loads(path.read_text())["recommended_x"])))
+    for run in sorted(_runs("nominal-bo"), key=lambda r: r["key"]["seed"]):
+        decisions.append(("nominal-bo", run["key"]["seed"], np.array(run["result"]["recommended_x"])))
     X = np.array([x for _, _, x in decisions])
     with UncertainGamma(max_workers=0) as env:
         Z = env.evaluate_storms(X)

@@ -33,7 +33,7 @@ def test_embedded_cluster_writes_the_tables_and_skips_finished_runs(tmp_path):
     assert list(evaluations.columns[:5]) == ["optimizer", "seed", "evaluation", "y", "best_so_far"]
     assert {"x_0", "x_1", "seconds"} <= set(evaluations.columns)
     assert summary["optimizer"].tolist() == ["bo", "random"]
-    for name in ("evaluations.csv", "summary.csv", "summary.md", "convergence.png"):
+    for name in ("evaluations.csv.gz", "runs.json", "summary.csv", "summary.md", "convergence.png"):
         assert (tmp_path / name).stat().st_size > 0
     again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=2, out=tmp_path)
     assert again.attrs["runs_submitted"] == 0 and again.attrs["runs_skipped"] == 4
@@ -184,3 +184,23 @@ def test_an_embedded_cluster_without_workers_is_an_error_not_a_hang(monkeypatch,
         with pytest.raises(RuntimeError, match="no worker for 2 s with 1 runs unfinished.*runs"):
             list(module._completed(client, {future: ("random", 0)}, watch=True, root=tmp_path, poll=0.5))
         assert time.monotonic() - t0 < 30
+
+
+def test_a_checkout_of_the_table_alone_reads_back_and_extends_its_runs(tmp_path):
+    """A fresh clone holds an experiment's table only (``evaluations.csv.gz``, ``runs.json``):
+    its finished runs are read back, nothing simulated; asked for a larger budget, they resume
+    from the table, and the result is the straight run of that budget (random search: the
+    same stream; BO: its initial design of 5 at both budgets)."""
+    first, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, workers=2, out=tmp_path / "a", progress=False)
+    assert not any((tmp_path / "a" / "runs").iterdir())  # finished runs live in the table only
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    for name in ("evaluations.csv.gz", "runs.json"):
+        (clone / name).write_bytes((tmp_path / "a" / name).read_bytes())
+    back, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, workers=2, out=clone, progress=False)
+    assert back.attrs["runs_submitted"] == 0
+    assert back.drop(columns="seconds").equals(first.drop(columns="seconds"))
+    longer, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, workers=2, out=clone, progress=False)
+    assert longer.attrs["simulated"] == {"random-0": 2, "bo-0": 2}
+    straight, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, workers=2, out=tmp_path / "b", progress=False)
+    assert longer.drop(columns="seconds").equals(straight.drop(columns="seconds"))

@@ -6,6 +6,7 @@ import pytest
 
 from stormbo.control import Schedule
 from stormbo.experiments.control import SUMMARY_COLUMNS, PolicyProblem, best_at_budgets, run_experiment
+from stormbo.experiments.store import read, rows
 
 
 def test_a_policy_problem_pickles_and_builds_the_scenario_under_the_policy():
@@ -52,16 +53,18 @@ def test_the_experiment_runs_resumes_and_extends(tmp_path, client):
     assert pd.read_csv(out / "summary.csv").equals(summary)
     assert summary[["policy", "budget"]].values.tolist() == [["static", 1], ["static", 2], ["depth-rule", 1],
                                                            ["depth-rule", 2]]
-    history = pd.read_csv(out / "theta" / "depth-rule" / "runs" / "random-0" / "history.csv")
+    key = {"problem": "theta", "policy": "depth-rule", "optimizer": "random", "seed": 0}
+    history = rows(read(out), key)  # the experiment's one table holds every run
     assert summary.iloc[3]["median"] == history["y"].min()
-    assert history.filter(like="x_").shape[1] == 6  # depth-rule: 3 parameters a valve
+    assert history.filter(like="param_").shape[1] == 6  # depth-rule: 3 parameters a valve
+    assert not (out / "theta" / "depth-rule" / "runs" / "random-0").exists()  # a finished run lives in the table
     other = pd.DataFrame([["gamma", "static", "bo", 30, 10, 136.7, 150.6, 38.1]], columns=SUMMARY_COLUMNS)
     pd.concat([other, pd.read_csv(out / "summary.csv")]).to_csv(out / "summary.csv", index=False)
     again = run_experiment(out, experiments, optimizers=["random"], seeds=1, budgets=[1, 3], client=client,
                            progress=False)  # extends the runs to 3 simulations, the first 2 read back
     on_disk = pd.read_csv(out / "summary.csv")  # another scenario's rows stay, theta's are replaced
     assert on_disk.iloc[:1].equals(other) and on_disk.iloc[1:].reset_index(drop=True).equals(again)
-    longer = pd.read_csv(out / "theta" / "depth-rule" / "runs" / "random-0" / "history.csv")
+    longer = rows(read(out), key)
     assert len(longer) == 3 and longer.iloc[:2].drop(columns="seconds").equals(history.drop(columns="seconds"))
     assert again.loc[again["budget"] == 1, "median"].tolist() == summary.loc[summary["budget"] == 1, "median"].tolist()
     one = run_experiment(out, {"theta": ["depth-rule"]}, optimizers=["random"], seeds=2, budgets=[1, 3],

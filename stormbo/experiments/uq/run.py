@@ -11,6 +11,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from stormbo.experiments.store import kept
 from stormbo.experiments.uq.figure import write_figures
 from stormbo.experiments.uq.grid import empirical_outcomes, empirical_summary, noise_dependence, valve_grid
 from stormbo.experiments.uq.io import SAMPLINGS, UQResult, write_uq
@@ -113,7 +114,7 @@ def run_uq(
        outcomes, and the decision of the MLH-GP fitted to BO's samples.
     5. **Risk-aware BO** (``risk_budget > 0``): :class:`~stormbo.optim.RiskAwareBO`'s CVaR
        decision, simulated under every storm and set beside the grid's best
-       (``recommendation.extra["risk_bo"]``; its run in ``out/risk-bo/``, resumed).
+       (``recommendation.extra["risk_bo"]``; its run kept in ``out``'s table, ``evaluations.csv.gz``, and resumed from it).
 
     Writes, when ``out`` is given, ``storms.csv``, ``empirical_outcomes.csv`` (and its
     ``.json`` record) and everything of :func:`~stormbo.experiments.uq.write_uq` and
@@ -194,8 +195,13 @@ def run_uq(
         recommendation.text += " " + describe_model(by_model, config.budget, config.quantile)
         if risk_optimizer is not None:
             t0 = time.perf_counter()
-            recommendation.extra["risk_bo"] = decision = risk_bo_decision(risk_optimizer, valves, outcomes,
-                                                                          config.tolerance)
+            if out is None:
+                decision = risk_bo_decision(risk_optimizer, valves, outcomes, config.tolerance)
+            else:  # its run kept in OUT's table (resumed from it), its directory only while it runs
+                with kept(out, out / "risk-bo", {"problem": env.name, "approach": "risk-bo"},
+                          list(env.decision_names) + ["storm"]):
+                    decision = risk_bo_decision(risk_optimizer, valves, outcomes, config.tolerance)
+            recommendation.extra["risk_bo"] = decision
             recommendation.text += " " + describe_risk_bo(decision)
             seconds["risk_bo"] = time.perf_counter() - t0
             if log:

@@ -24,7 +24,7 @@ from stormbo.experiments.uq import (
 from stormbo.scenarios import UncertainTheta
 from stormbo.storms.ensemble import StormEnsemble
 
-RESULTS = Path(__file__).resolve().parents[2] / "results" / "uq"
+RESULTS = Path(__file__).resolve().parents[3] / "results" / "uq"
 
 # floats whose shortest repr is long, subnormal, huge, negative zero, or not a short decimal
 AWKWARD = np.array([0.1 + 0.2, 1 / 3, math.pi, np.nextafter(1.0, 2.0), 5e-324, 1e-300, 1.7976931348623157e308,

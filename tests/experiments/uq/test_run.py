@@ -8,6 +8,7 @@ from scipy.stats import norm
 
 from stormbo.cli import main
 from stormbo.experiments.uq import UQConfig, plot_uq, read_table, read_uq, run_uq, valve_grid
+from stormbo.experiments.store import read, rows
 from stormbo.models import MODELS
 from stormbo.scenarios import UncertainTheta
 from tests.experiments.uq.test_metrics import _metrics_by_loop
@@ -64,9 +65,9 @@ def test_the_files_agree_with_each_other(small_run):
 def test_risk_aware_bo_beside_the_grid(small_run):
     out, result, messages = small_run
     decision = result.recommendation.extra["risk_bo"]
-    history = pd.read_csv(out / "risk-bo" / "history.csv")
+    history = rows(read(out), {"approach": "risk-bo"})  # its run kept in the experiment's table
     assert len(history) == 12 and decision["simulations"] == 12
-    assert decision["valve"] in history["x_0"].to_numpy()  # an evaluated opening
+    assert decision["valve"] in history["1"].to_numpy()  # an evaluated opening (of valve 1)
     # CVaR_0.9 over 5 equiprobable storms is the worst storm's outcome (a tail of half a storm)
     with UncertainTheta(n_storms=5, max_workers=0) as env:
         truth = env.evaluate_storms(np.array([[decision["valve"]]]))[0]
