@@ -31,6 +31,8 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
+# "Attributes:" as fields of their class, not objects of their own (a NamedTuple's fields are documented once)
+napoleon_use_ivar = True
 
 html_theme = "alabaster"
 html_title = "stormbo"

@@ -22,6 +22,7 @@ class InlineExecutor(Executor):
     """Runs each task at once in this process (``SWMMEnv(max_workers=0)``)."""
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        """Call ``fn`` with the arguments now; the future holds its result or its exception."""
         future = Future()
         try:
             future.set_result(fn(*args, **kwargs))
