@@ -24,9 +24,8 @@ COMPOSITE_ACQUISITIONS = ("logei", "qlogei", "qlognei")
 
 
 def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndarray, mc_samples: int = 256,
-                          seed: int = 0, T: np.ndarray | None = None, C: np.ndarray | None = None
-                          ) -> AcquisitionFunction:
-    r"""The acquisition of the known sum of the modelled terms (under the constraints).
+                          seed: int = 0) -> AcquisitionFunction:
+    r"""The acquisition of the known sum of the modelled terms.
 
     Args:
         terms: The fitted :class:`TermModel` (with a model).
@@ -37,9 +36,6 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
         y: ``n`` evaluated performances (lower is better; the sums of the terms).
         mc_samples: Quasi-MC samples of the terms' joint posterior.
         seed: Seed of the sampler.
-        T: ``n x n_terms`` term values, needed with constraints (``best_f`` is then the best
-            sum of the terms in the objective among the evaluations that kept every limit).
-        C: ``n x n_constraints`` proxies of those evaluations, needed with constraints.
 
     Returns:
         The acquisition function (higher is better).
@@ -47,19 +43,8 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
     if name not in COMPOSITE_ACQUISITIONS:
         raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
     sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
-    constraints = terms.constraints() or None
     if name == "qlognei":
         return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.tensor(np.asarray(X, dtype=np.float64)),
-                                            sampler=sampler, objective=terms.objective(), constraints=constraints,
-                                            prune_baseline=True)
-    if constraints is None:
-        best_f = (-bilog(torch.tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
-    else:
-        if T is None or C is None:
-            raise ValueError("constrained composite BO needs the terms T and proxies C of the evaluations")
-        T, C = np.asarray(T, dtype=np.float64), np.asarray(C, dtype=np.float64)
-        sums = -bilog(torch.tensor(T[:, terms.in_sum].sum(axis=1)))  # of the terms left in the sum
-        feasible = torch.as_tensor(np.all(C <= 0.0, axis=1))
-        best_f = sums[feasible].max() if bool(feasible.any()) else sums.min()
-    return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective(),
-                                   constraints=constraints)
+                                            sampler=sampler, objective=terms.objective(), prune_baseline=True)
+    best_f = (-bilog(torch.tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
+    return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective())

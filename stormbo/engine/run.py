@@ -93,8 +93,6 @@ class Result:
         terms: ``n_terms`` float64 array, the value of each term of the objective (in the
             order of ``objective.terms``, named by ``objective.term_names``) from the same
             run; ``value`` is their sum (``Objective.total``). None without an objective.
-        constraints: ``n_constraints`` float64 array, the proxy of each constraint term
-            (``objective.constraint_names``; ``<= 0``: its penalty is 0) from the same run.
     """
 
     value: float | None
@@ -105,7 +103,6 @@ class Result:
     continuity: dict = field(default_factory=dict)
     warnings: list | None = None
     terms: np.ndarray | None = None
-    constraints: np.ndarray | None = None
 
     @property
     def flow_routing_error(self) -> float:
@@ -127,24 +124,23 @@ def run(task: Task) -> Result:
     t0 = time.perf_counter()
     objective = task.objective
     step_reads = list(objective.readings) if objective is not None else []
-    final_reads = list(dict.fromkeys(objective.final_readings + objective.proxy_readings)) if objective is not None else []
+    final_reads = list(objective.final_readings) if objective is not None else []
     record = list(task.record)
     reads = list(dict.fromkeys(step_reads + record))
     with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
         series, final, steps, elapsed, start, continuity, warnings = _simulate(
             task, reads, final_reads, tmp, with_time=bool(record)
         )
-    value = terms = constraints = None
+    value = terms = None
     if objective is not None:
         series_and_final = {**series, **{r: np.array([v]) for r, v in final.items()}}
         terms = objective.term_values(series_and_final)
         value = objective.total(terms)  # objective.value of the same series, without reducing it twice
-        constraints = objective.constraint_values(series_and_final)
     out = {r: series[r] for r in record}
     if record:
         out.update({k: v for k, v in series.items() if isinstance(k, str)})  # a policy's "target LINK"
         out["elapsed"] = elapsed
-    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms, constraints)
+    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms)
 
 
 def _simulate(task, reads, final_reads, tmp, with_time):

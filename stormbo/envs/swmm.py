@@ -253,13 +253,6 @@ class SWMMEnv:
         columns of :meth:`terms`."""
         return self.objective.term_names
 
-    @property
-    def constraint_names(self) -> tuple[str, ...]:
-        r"""The names of the objective's constraint terms (penalties such as "the node
-        floods", ``objective.constraint_names``); each simulation's ``Result.constraints``
-        holds their proxies."""
-        return self.objective.constraint_names
-
     def terms(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None) -> np.ndarray:
         r"""Each term of the objective for each decision, from one simulation per decision.
 

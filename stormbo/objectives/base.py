@@ -67,28 +67,6 @@ class Objective:
         """Readings needed only after the last step."""
         return tuple(dict.fromkeys(r for t in self.terms for r in t.final_readings))
 
-    @property
-    def proxy_readings(self) -> tuple[Reading, ...]:
-        """Final readings of the proxies of the :attr:`constraint_terms`."""
-        return tuple(dict.fromkeys(r for t in self.constraint_terms for r in t.constraint_readings))
-
-    @property
-    def constraint_terms(self) -> tuple[Term, ...]:
-        r"""The terms that are penalties (:attr:`Term.is_constraint`: a fixed amount for
-        breaking a limit, e.g. a node that floods), each with a continuous proxy."""
-        return tuple(t for t in self.terms if t.is_constraint)
-
-    @property
-    def constraint_names(self) -> tuple[str, ...]:
-        """The :attr:`term_names` of the :attr:`constraint_terms`, in their order."""
-        return tuple(n for n, t in zip(self.term_names, self.terms) if t.is_constraint)
-
-    def constraint_values(self, series: Mapping[Reading, np.ndarray]) -> np.ndarray:
-        r"""Each constraint term's continuous proxy (:meth:`Term.constraint`, ``<= 0``: the
-        limit is kept, the penalty is 0) from the same series as :meth:`value`: an
-        ``n_constraints`` float64 array named by :attr:`constraint_names`."""
-        return np.array([float(t.constraint(series)) for t in self.constraint_terms], dtype=np.float64)
-
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         """The objective from the per-step series (``n_steps`` each); final readings
         are the series' last values. The sum of :meth:`term_values` (:meth:`total`)."""
@@ -127,8 +105,6 @@ class Term(Objective):
 
     readings: tuple[Reading, ...] = ()
     final_readings: tuple[Reading, ...] = ()
-    #: Final readings of the proxy of a constraint term (:meth:`constraint`).
-    constraint_readings: tuple[Reading, ...] = ()
     #: Whether the reduction multiplies each routing step by its length.
     time_weighted: bool = False
 
@@ -145,21 +121,8 @@ class Term(Objective):
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover
         raise NotImplementedError
 
-    @property
-    def is_constraint(self) -> bool:
-        r"""Whether the term is a penalty for breaking a limit, which an optimizer may treat
-        as a constraint through :meth:`constraint`: a term with a proxy
-        (:attr:`constraint_readings`). False by default."""
-        return bool(self.constraint_readings)
-
-    def constraint(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover
-        r"""A continuous proxy of the limit: ``> 0`` exactly when the term is positive (the
-        limit is broken), ``<= 0`` when it is 0, and continuous in between, so that a model
-        can learn where the limit lies from evaluations on both sides."""
-        raise NotImplementedError
-
     def __repr__(self) -> str:
-        hidden = ("terms", "readings", "final_readings", "constraint_readings")
+        hidden = ("terms", "readings", "final_readings")
         args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if k not in hidden)
         return f"{type(self).__name__}({args})"
 

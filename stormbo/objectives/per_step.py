@@ -3,7 +3,6 @@ pystorms' gamma, epsilon and theta do), and the wrappers :class:`PerInflow`, :cl
 
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
 import numpy as np
@@ -36,9 +35,6 @@ class Flooding(Term):
     ``weight`` charges the flooding rate itself (the paper's gamma), ``penalty`` a fixed
     amount for every step in which the node floods (pystorms' gamma, epsilon, theta).
 
-    A pure penalty (``weight == 0 < penalty``) is a constraint (:attr:`is_constraint`): "the
-    node never floods", with the proxy :meth:`constraint`.
-
     Args:
         node: Node id.
         weight: Multiplier of the summed flooding rate.
@@ -48,9 +44,6 @@ class Flooding(Term):
     def __init__(self, node: str, weight: float = 1.0, penalty: float = 0.0):
         self.node, self.weight, self.penalty = str(node), float(weight), float(penalty)
         self.readings = (Reading("node", self.node, "flooding"),)
-        if self.weight == 0.0 and self.penalty > 0.0:
-            self.constraint_readings = tuple(Reading("node", self.node, q)
-                                             for q in ("peak_depth", "flood_depth", "flood_volume"))
         super().__init__()
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
@@ -58,21 +51,10 @@ class Flooding(Term):
         flooded = f[f > 0.0]
         return self.weight * float(np.sum(flooded)) + self.penalty * flooded.size
 
-    def constraint(self, series: Mapping[Reading, np.ndarray]) -> float:
-        r"""``peak_depth / flood_depth - 1 + log(1 + flood_volume)``: how close the node came
-        to overflowing (-1 dry, 0 at the brim), then how much it flooded (SWMM's statistics
-        of the run; a node of no depth counts as at the brim)."""
-        peak, brim, volume = (float(series[r][-1]) for r in self.constraint_readings)
-        fill = peak / brim if brim > 0.0 else 1.0
-        return fill - 1.0 + math.log1p(max(volume, 0.0))
-
 
 class FinalDepth(Term):
     r"""``weight * d + penalty`` if the depth ``d`` of ``node`` after the last step
     exceeds ``above``, else 0: water left in a basin when the storm is over.
-
-    A pure penalty (``weight == 0 < penalty``) is a constraint (:attr:`is_constraint`):
-    ``d <= above``, with the proxy ``d - above``.
 
     Args:
         node: Node id.
@@ -85,17 +67,11 @@ class FinalDepth(Term):
         self.node, self.above = str(node), float(above)
         self.weight, self.penalty = float(weight), float(penalty)
         self.final_readings = (Reading("node", self.node, "depth"),)
-        if self.weight == 0.0 and self.penalty > 0.0:  # a pure penalty: the constraint d <= above
-            self.constraint_readings = self.final_readings
         super().__init__()
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         d = float(series[self.final_readings[0]][-1])
         return self.weight * d + self.penalty if d > self.above else 0.0
-
-    def constraint(self, series: Mapping[Reading, np.ndarray]) -> float:
-        """``d - above``: the water left beyond what is allowed (a pure penalty's proxy)."""
-        return float(series[self.final_readings[0]][-1]) - self.above
 
 
 class LoadingExceedance(Term):

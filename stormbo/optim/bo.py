@@ -88,24 +88,6 @@ def _rank(y: np.ndarray) -> np.ndarray:
     return norm.ppf((rankdata(y) - 0.5) / len(y))
 
 
-def _power(y: np.ndarray) -> np.ndarray:
-    """HEBO's power transform: ``y / std(y)`` through Box-Cox if all positive, else (or if
-    Box-Cox leaves a std under 0.5) Yeo-Johnson, lambda by maximum likelihood, standardized
-    (scikit-learn's ``power_transform``)."""
-    from sklearn.preprocessing import power_transform
-
-    y = np.asarray(y, dtype=np.float64).reshape(-1, 1)
-    std = y.std()
-    if not std > 0:
-        return np.zeros(len(y))
-    y = y / std
-    with np.errstate(all="ignore"):
-        z = power_transform(y, method="box-cox") if y.min() > 0 else None
-        if z is None or not np.all(np.isfinite(z)) or z.std() < 0.5:
-            z = power_transform(y, method="yeo-johnson")
-    return z.reshape(-1)
-
-
 def _bilog(y: np.ndarray) -> np.ndarray:
     """BoTorch's ``Bilog`` outcome transform, ``sign(y) log(|y| + 1)``."""
     Y = torch.as_tensor(np.asarray(y, dtype=np.float64)).reshape(-1, 1)
@@ -118,7 +100,6 @@ TRANSFORMS = {
     "none": lambda y: y,
     "log": _bilog,
     "rank": _rank,
-    "power": _power,
 }
 
 
@@ -147,8 +128,7 @@ class BayesianOptimization(Optimizer):
             ``logei`` for ``q = 1``, ``qlogei`` for batches), or ``"ts"``: Thompson
             sampling (:func:`stormbo.acquisition.thompson_sampling`), for noisy objectives.
         q: Decisions proposed (and simulated in parallel) per iteration.
-        transform: Outcome transform: ``"rank"`` (default), ``"log"``, ``"power"`` (HEBO's
-            Box-Cox / Yeo-Johnson) or ``"none"``.
+        transform: Outcome transform: ``"rank"`` (default), ``"log"`` or ``"none"``.
         num_restarts: L-BFGS-B restarts of the acquisition optimization.
         raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the MC acquisitions (default None: 128 for composite
@@ -180,11 +160,6 @@ class BayesianOptimization(Optimizer):
             iteration on epsilon (d = 11) against 2.63 s; its runs are level with the
             uncapped fit's (gamma, 30 seeds: 28 ties, 2 losses, p = 0.18; epsilon, 10 seeds:
             3 wins, 5 losses, 2 ties, p = 0.46, medians 677 and 678).
-        constraints: Composite BO with its penalties as constraints
-            (:mod:`stormbo.models.composite`): the objective's constraint terms
-            (``objective.constraint_names``, e.g. epsilon's "node floods": 1e9 a step) are
-            left out of the sum and modelled by their continuous proxies, and the
-            acquisition is the constrained qLogEI of the other terms. Default False.
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -215,7 +190,6 @@ class BayesianOptimization(Optimizer):
         deduplicate: bool = True,
         composite: bool | None = None,
         composite_fit_steps: int | None = 150,
-        constraints: bool = False,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, **kwargs)
@@ -247,12 +221,6 @@ class BayesianOptimization(Optimizer):
         self.composite_fit_steps = integer(composite_fit_steps, "composite_fit_steps", none=True)
         mc_samples = integer(mc_samples, "mc_samples", none=True)
         self.mc_samples = (128 if self.composite else 256) if mc_samples is None else mc_samples
-        self.constraints = bool(constraints)
-        if self.constraints and not (self.composite and getattr(objective, "constraint_names", None)):
-            name = getattr(objective, "name", objective)
-            raise ValueError(f"constraints=True is composite BO with the penalties as constraints: it needs "
-                             f"composite=True and an objective with constraint terms (constraint_names), "
-                             f"but {name!r} has " + ("none" if self.composite else "composite=False"))
         if self.composite:
             names = tuple(getattr(objective, "term_names", None) or ())
             if not names or not callable(getattr(objective, "terms", None)):
@@ -271,8 +239,7 @@ class BayesianOptimization(Optimizer):
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
                 **({"composite_fit_steps": self.composite_fit_steps} if self.composite and self.composite_fit_steps
-                   else {}),
-                **({"constraints": True} if self.constraints else {})}
+                   else {})}
 
     def _adopt(self, saved: dict) -> None:
         # a run extended to a larger budget keeps the initial design it started with
@@ -295,21 +262,17 @@ class BayesianOptimization(Optimizer):
         return model, train_X, train_Y
 
     def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int,
-                terms: np.ndarray | None = None, constraints: np.ndarray | None = None) -> np.ndarray:
+                terms: np.ndarray | None = None) -> np.ndarray:
         r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``; for
-        ``composite``, ``terms``: their ``n x n_terms`` term values; for ``constraints``,
-        ``constraints``: their ``n x n_constraints`` proxies)."""
+        ``composite``, ``terms``: their ``n x n_terms`` term values)."""
         X, y = np.array(X, dtype=np.float64), np.array(y, dtype=np.float64)  # copies: pandas' may be read-only
         terms = None if terms is None else np.array(terms, dtype=np.float64)
-        if self.constraints and constraints is None:
-            raise ValueError("constrained BO proposes from the proxies of the evaluations: pass constraints")
         seed = self._seed(iteration)
         bounds = torch.as_tensor(self.bounds, dtype=torch.double)
         if self.composite:
             if terms is None:
                 raise ValueError("composite BO proposes from the terms of the evaluations: pass terms (n x n_terms)")
-            proxies = None if constraints is None else np.array(constraints, dtype=np.float64)
-            candidates = self._propose_composite(X, y, terms, q, seed, bounds, proxies)
+            candidates = self._propose_composite(X, y, terms, q, seed, bounds)
             return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
         model, train_X, train_Y = self.fit(X, y, seed)
         if self.acquisition == "ts":
@@ -323,21 +286,16 @@ class BayesianOptimization(Optimizer):
         return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
 
     def _propose_composite(self, X: np.ndarray, y: np.ndarray, terms: np.ndarray, q: int, seed: int,
-                           bounds: torch.Tensor, constraints: np.ndarray | None = None) -> np.ndarray:
+                           bounds: torch.Tensor) -> np.ndarray:
         """``q x d`` candidates of composite BO (a fresh Sobol batch if no term of the sum
         varies yet), on one torch thread (:func:`stormbo.models.utils.torch_threads`: 3-4x
         faster here)."""
-        constrained = ()
-        if self.constraints:
-            names = self.objective.term_names
-            constrained = [names.index(n) for n in self.objective.constraint_names]
         with torch_threads(1):
-            fitted = fit_terms(X, terms, self.bounds, seed, self.composite_fit_steps, constraints, constrained)
+            fitted = fit_terms(X, terms, self.bounds, seed, self.composite_fit_steps)
             if fitted.model is None or not len(fitted.kept):
                 unit = SobolEngine(self.dim, scramble=True, seed=seed).draw(q, dtype=torch.double).numpy()
                 return from_unit(unit, self.bounds)
-            acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed,
-                                        T=terms, C=constraints)
+            acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
             with jitter_context(fitted.jitter):
                 candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
                                                      raw_samples=self.raw_samples, seed=seed)
@@ -387,9 +345,6 @@ class BayesianOptimization(Optimizer):
         if self.composite and not evaluations.term_names:
             raise ValueError(f"composite BO needs the terms of each evaluation, which {self.objective!r} does not "
                              "report (an SWMMEnv reports them through values(..., result_callback=...))")
-        if self.constraints and not evaluations.constraint_names:
-            raise ValueError(f"constrained BO needs the constraint proxies of each evaluation, which "
-                             f"{self.objective!r} does not report")
         n_sobol = min(max(self.n_init - evaluations.n, 0), evaluations.remaining)  # after initial_X, if any
         if n_sobol:
             evaluations.evaluate(self.initial_design(n_sobol))
@@ -400,8 +355,7 @@ class BayesianOptimization(Optimizer):
             X_next = evaluations.replayed(q)  # a resumed run's batches on disk
             if X_next is None:
                 terms = evaluations.terms if self.composite else None
-                proxies = evaluations.constraints if self.constraints else None
-                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms, proxies)
+                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms)
                 seconds.append(time.perf_counter() - t0)
             evaluations.evaluate(X_next)
             iteration += 1

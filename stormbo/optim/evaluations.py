@@ -25,11 +25,7 @@ An objective that is a known sum of terms (:class:`~stormbo.optim.objective.Term
 resume): an ``SWMMEnv`` hands them over with each simulation's result (no extra
 simulation); a plain callable with ``term_names`` is asked ``objective.terms(X)`` after
 ``objective(X)``. A batch objective without ``values(..., result_callback=...)`` (e.g. a
-storm ensemble) records none. Its constraint terms (``constraint_names``: penalties such as
-"the node floods", a subset of the terms) also have their continuous proxies recorded
-(``Evaluations.constraints``, ``n x n_constraints``, ``<= 0`` where the penalty is 0;
-``constraint NAME`` columns): an ``SWMMEnv``'s from each result, a plain callable's from
-``objective.constraints(X)``.
+storm ensemble) records none.
 """
 
 from __future__ import annotations
@@ -68,8 +64,7 @@ class OptimizationResult:
             ``best_so_far``, ``x_0 .. x_{d-1}``, ``seconds`` (wall time of that
             evaluation; the only column that differs between runs of the same seed) and,
             for an :class:`~stormbo.envs.SWMMEnv`, ``continuity_error`` (SWMM's
-            flow-routing continuity error of the run, percent; NaN for evaluations read
-            back from a log older than the column) and ``flagged`` (it exceeds the env's
+            flow-routing continuity error of the run, percent) and ``flagged`` (it exceeds the env's
             ``continuity_threshold``, default 10%: the run's numbers are doubtful).
         optimizer: The optimizer's name (``bo``, ``ga``, ``ga-paper``, ``random``, ``tpe``).
         seed: The seed.
@@ -126,13 +121,9 @@ class Evaluations:
         X: ``n x d`` array of the decisions evaluated so far (in evaluation order).
         y: ``n`` array of their performance.
         terms: ``n x n_terms`` array of each term's value in each evaluation, for an
-            objective made of terms (:class:`~stormbo.optim.objective.TermObjective`; ``nan`` for evaluations read
-            back from a log older than the term columns), else ``n x 0``.
+            objective made of terms (:class:`~stormbo.optim.objective.TermObjective`), else
+            ``n x 0``.
         term_names: The ``n_terms`` names of the columns of ``terms`` (empty without terms).
-        constraints: ``n x n_constraints`` array of the proxies of the constraint terms
-            (:class:`~stormbo.optim.objective.ConstrainedObjective`; ``nan`` for evaluations read back from a log
-            older than the constraint columns), else ``n x 0``.
-        constraint_names: Their ``n_constraints`` names (empty without).
         n_simulated: How many of them were computed by the objective in this process
             (the others were answered from disk by a resumed run).
         earlier_budgets: Budgets of the earlier runs that this one extends (ascending).
@@ -147,13 +138,9 @@ class Evaluations:
         self.reports_continuity = _reports_results(objective)
         self.term_names: tuple[str, ...] = reported_terms(objective)
         self.terms = np.empty((0, len(self.term_names)))
-        self.constraint_names: tuple[str, ...] = (tuple(getattr(objective, "constraint_names", None) or ())
-                                                  if self.term_names else ())
-        self.constraints = np.empty((0, len(self.constraint_names)))
         self.out, self.name = out, name
         self.n_simulated = 0
-        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names,
-                                                          self.constraint_names)
+        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names)
         self.stored = {} if self.log is None else self.log.stored
         self.earlier_budgets: list[int] = [] if self.log is None else self.log.earlier_budgets
         self._best = math.inf
@@ -212,7 +199,6 @@ class Evaluations:
         first = self.n
         y, seconds, errors = np.full(len(X), np.nan), np.zeros(len(X)), np.full(len(X), np.nan)
         terms = np.full((len(X), len(self.term_names)), np.nan)
-        constraints = np.full((len(X), len(self.constraint_names)), np.nan)
         todo = []
         for i, x in enumerate(X):
             stored = self.stored.get(first + i)
@@ -225,12 +211,10 @@ class Evaluations:
                        else "the run's settings, software or machine changed")
                 raise ResumeError(f"evaluation {first + i + 1} on disk was x={stored[0].tolist()} but the resumed "
                                   f"run proposes x={x.tolist()}: {why}")
-            y[i], seconds[i], errors[i] = stored[1], stored[2], stored[3]
-            terms[i], constraints[i] = stored[4], stored[5]
+            y[i], seconds[i], errors[i], terms[i] = stored[1], stored[2], stored[3], stored[4]
             self._progress(y[i])
 
-        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None,
-                 proxies: Any = None) -> None:
+        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
@@ -238,10 +222,8 @@ class Evaluations:
             y[i], seconds[i], errors[i] = value, secs, error
             if row is not None:
                 terms[i] = np.asarray(row, dtype=np.float64).reshape(-1)
-            if proxies is not None:
-                constraints[i] = np.asarray(proxies, dtype=np.float64).reshape(-1)
             if self.log is not None:
-                self.log.append(first + i, X[i], value, secs, error, terms[i], constraints[i])
+                self.log.append(first + i, X[i], value, secs, error, terms[i])
             self._progress(value)
 
         if todo:
@@ -260,7 +242,6 @@ class Evaluations:
         self.seconds.extend(seconds.tolist())
         self.continuity_errors.extend(errors.tolist())
         self.terms = np.vstack([self.terms, terms])
-        self.constraints = np.vstack([self.constraints, constraints])
         return y
 
     def _check_bounds(self, X: np.ndarray) -> None:
@@ -285,8 +266,7 @@ class Evaluations:
             def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: continuity, terms
                 reported.add(j)
                 row = getattr(result, "terms", None) if self.term_names else None
-                proxies = getattr(result, "constraints", None) if self.constraint_names else None
-                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row, proxies)
+                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row)
 
             if self.reports_continuity:
                 values = self.objective.values(X, result_callback=report_result)
@@ -305,20 +285,14 @@ class Evaluations:
         if values.shape not in ((len(X), 1), (len(X),)):
             raise ValueError(f"the objective returned shape {values.shape} for {len(X)} decisions; expected n x 1")
         secs = (time.perf_counter() - t0) / len(X)
-        rows, proxies = [None] * len(X), [None] * len(X)
-        if self.term_names:  # a plain callable that also computes its terms (and proxies)
-            rows = self._plain("terms", X, self.term_names)
-        if self.constraint_names:
-            proxies = self._plain("constraints", X, self.constraint_names)
+        rows = [None] * len(X)
+        if self.term_names:  # a plain callable that also computes its terms
+            rows = np.asarray(self.objective.terms(X), dtype=np.float64)
+            if rows.shape != (len(X), len(self.term_names)):
+                raise ValueError(f"the objective's terms have shape {rows.shape} for {len(X)} decisions; "
+                                 f"expected n x {len(self.term_names)}")
         for j, value in enumerate(values.reshape(-1)):
-            done(j, float(value), secs, math.nan, rows[j], proxies[j])
-
-    def _plain(self, method: str, X: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-        rows = np.asarray(getattr(self.objective, method)(X), dtype=np.float64)
-        if rows.shape != (len(X), len(names)):
-            raise ValueError(f"the objective's {method} have shape {rows.shape} for {len(X)} decisions; "
-                             f"expected n x {len(names)}")
-        return rows
+            done(j, float(value), secs, math.nan, rows[j])
 
     def _progress(self, value: float) -> None:
         self._best = min(self._best, float(value))

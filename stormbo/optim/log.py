@@ -1,11 +1,9 @@
 r"""The on-disk record of a run: ``DIR/run.json`` (its settings) and ``DIR/evaluations.csv``
 (one line per evaluation, appended, flushed and synced as soon as it completes: ``evaluation,
 y, seconds, x_0 .. x_{d-1}``, then for an objective made of terms one column per term
-(``term NAME``: the term's value in that evaluation, e.g. ``term Flooding 1``), one column
-per constraint term (``constraint NAME``: its proxy, ``<= 0`` when its penalty is 0), then
+(``term NAME``: the term's value in that evaluation, e.g. ``term Flooding 1``), then
 ``continuity_error``, SWMM's flow-routing continuity error in percent, ``nan`` for
-objectives that do not report one; a file written before a column existed is read as it is
-and given the column, ``nan``, when resumed).
+objectives that do not report one). A log is resumed only if it has exactly these columns.
 
 A run found on disk is resumed only if its settings match the run asked for; its budget may
 be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
@@ -18,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import itertools
 import json
 import os
 from pathlib import Path
@@ -46,13 +43,10 @@ class EvaluationLog:
         resume: Continue a run found in ``out`` instead of refusing to overwrite it.
         term_names: The names of the objective's terms (one ``term NAME`` column each),
             empty for an objective without terms.
-        constraint_names: The names of its constraint terms (one ``constraint NAME``
-            column each: the proxy), empty without.
 
     Attributes:
-        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error, terms,
-            constraints)}`` read back from disk (``terms``: ``n_terms`` array,
-            ``constraints``: ``n_constraints``, ``nan`` where the log has no such column).
+        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}``
+            read back from disk (``x``: ``d`` array, ``terms``: ``n_terms`` array).
         earlier_budgets: Budgets of the earlier runs this one extends (ascending).
         changed_environment: ``{key: (saved, now)}``: where this process's
             :func:`environment` differs from that of the last one that opened the run
@@ -62,10 +56,9 @@ class EvaluationLog:
     FILE = "evaluations.csv"
 
     def __init__(self, out: str | Path, d: int, budget: int, config: dict, resume: bool = False,
-                 term_names: tuple[str, ...] = (), constraint_names: tuple[str, ...] = ()):
+                 term_names: tuple[str, ...] = ()):
         out = Path(out)
-        self.term_names, self.constraint_names = tuple(term_names), tuple(constraint_names)
-        names = (self.term_names, self.constraint_names)
+        self.term_names = tuple(term_names)
         out.mkdir(parents=True, exist_ok=True)
         self.out, self.stored, self.earlier_budgets, self.changed_environment = out, {}, [], {}
         log, run, where = out / self.FILE, out / "run.json", out / "environment.json"
@@ -86,9 +79,7 @@ class EvaluationLog:
             if saved_budget is not None and saved_budget < budget:
                 earlier.append(int(saved_budget))
             _truncate_partial_line(log)
-            self.stored = read_log(log, d, *names) if log.exists() else {}
-            if log.exists() and log.stat().st_size and _header(log) != _columns(d, *names):
-                _add_missing_columns(log, d, *names)  # written before a column existed
+            self.stored = read_log(log, d, self.term_names) if log.exists() else {}
             if self.stored and max(self.stored) >= budget:
                 raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
             self.earlier_budgets = sorted(set(earlier))
@@ -103,23 +94,19 @@ class EvaluationLog:
         self._file = open(log, "a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(_columns(d, *names))
+            self._writer.writerow(_columns(d, self.term_names))
             self._sync()
 
     def append(self, index: int, x: np.ndarray, value: float, seconds: float,
-               continuity_error: float = float("nan"), terms: np.ndarray | None = None,
-               constraints: np.ndarray | None = None) -> None:
+               continuity_error: float = float("nan"), terms: np.ndarray | None = None) -> None:
         """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact);
-        ``terms`` (``n_terms``) are the term values, ``constraints`` (``n_constraints``) the
-        proxies, ``nan`` when not given."""
-        extra = []
-        for what, names, values in (("term", self.term_names, terms), ("constraint", self.constraint_names, constraints)):
-            values = np.full(len(names), np.nan) if values is None else np.asarray(values, dtype=np.float64)
-            if values.shape != (len(names),):
-                raise ValueError(f"expected {len(names)} {what} values, got shape {values.shape}")
-            extra += [repr(float(v)) for v in values]
+        ``terms`` (``n_terms``) are the term values, ``nan`` when not given."""
+        n = len(self.term_names)
+        terms = np.full(n, np.nan) if terms is None else np.asarray(terms, dtype=np.float64)
+        if terms.shape != (n,):
+            raise ValueError(f"expected {n} term values, got shape {terms.shape}")
         self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x]
-                              + extra + [repr(float(continuity_error))])
+                              + [repr(float(v)) for v in terms] + [repr(float(continuity_error))])
         self._sync()
 
     def close(self) -> None:
@@ -130,27 +117,24 @@ class EvaluationLog:
         os.fsync(self._file.fileno())
 
 
-def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None,
-             constraint_names: tuple[str, ...] | None = None
-             ) -> dict[int, tuple[np.ndarray, float, float, float, np.ndarray, np.ndarray]]:
-    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error, terms, constraints)}``
-    from an evaluations log (``x``: ``d`` array, ``terms``: ``n_terms`` array,
-    ``constraints``: ``n_constraints``).
+def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
+             ) -> dict[int, tuple[np.ndarray, float, float, float, np.ndarray]]:
+    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}`` from an
+    evaluations log (``x``: ``d`` array, ``terms``: ``n_terms`` array).
 
     Read with pandas with round-trip floats (every value exactly as written); a last line
-    cut by a kill is left out. A log without the ``continuity_error`` column or without
-    the term or constraint columns (written by an earlier version) reads as ``nan`` there.
+    cut by a kill is left out.
 
     Args:
         path: The ``evaluations.csv`` file.
         d: Number of decision variables (columns ``x_0 .. x_{d-1}``).
         term_names: The objective's term names (columns ``term NAME``; ``()``: none);
             default None: the term columns the file has.
-        constraint_names: Its constraint terms' names (columns ``constraint NAME``), the
-            same way.
 
     Raises:
-        ResumeError: the log has other columns (e.g. another objective's terms).
+        ResumeError: the log has other columns than ``evaluation, y, seconds, x_0 ..
+            x_{d-1}``, the terms' and ``continuity_error`` (another objective's, or a log
+            written by a version of stormbo with other columns).
     """
     path = Path(path)
     text = path.read_text()
@@ -161,67 +145,21 @@ def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
     frame = pd.read_csv(io.StringIO(text), **_ROUND_TRIP)
     if term_names is None:
         term_names = tuple(c[len("term "):] for c in frame.columns if c.startswith("term "))
-    if constraint_names is None:
-        constraint_names = tuple(c[len("constraint "):] for c in frame.columns if c.startswith("constraint "))
-    columns = _columns(d, term_names, constraint_names)
-    if not _upgradable(list(frame.columns), d, term_names, constraint_names):
-        raise ResumeError(f"{path} has columns {list(frame.columns)}; expected {columns}")
-    for name in columns:
-        if name not in frame.columns:
-            frame[name] = np.nan
-    required = columns[:3 + d]
-    frame = frame.dropna(subset=required)
-    X = frame[required[3:]].to_numpy(dtype=np.float64)
-    T = frame[[_term_column(n) for n in term_names]].to_numpy(dtype=np.float64).reshape(len(frame), len(term_names))
-    C = frame[[f"constraint {n}" for n in constraint_names]].to_numpy(dtype=np.float64).reshape(
-        len(frame), len(constraint_names))
-    return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k], C[k]) for k, (e, v, s, c) in
+    columns = _columns(d, term_names)
+    if list(frame.columns) != columns:
+        raise ResumeError(f"{path} has the columns {list(frame.columns)}; a run of this objective writes {columns} "
+                          f"(another objective's run, or one of another version of stormbo: start it again in "
+                          f"another directory)")
+    frame = frame.dropna(subset=columns[:3 + d])
+    X = frame[columns[3:3 + d]].to_numpy(dtype=np.float64)
+    T = frame[columns[3 + d:-1]].to_numpy(dtype=np.float64).reshape(len(frame), len(term_names))
+    return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k]) for k, (e, v, s, c) in
             enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"]))}
 
 
-def _term_column(name: str) -> str:
-    return f"term {name}"
-
-
-def _columns(d: int, term_names: tuple[str, ...] = (), constraint_names: tuple[str, ...] = ()) -> list[str]:
-    return (["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + [_term_column(n) for n in term_names]
-            + [f"constraint {n}" for n in constraint_names] + ["continuity_error"])
-
-
-def _upgradable(header: list[str], d: int, term_names: tuple[str, ...], constraint_names: tuple[str, ...] = ()) -> bool:
-    """Whether ``header`` is the full header with some optional columns (the terms, all or
-    none; the constraints, all or none; ``continuity_error``) left out, in order: a log of
-    an earlier version."""
-    base = _columns(d)[:-1]
-    groups = [[_term_column(n) for n in term_names], [f"constraint {n}" for n in constraint_names],
-              ["continuity_error"]]
-    return any(header == base + [c for g, keep in zip(groups, mask) if keep for c in g]
-               for mask in itertools.product((False, True), repeat=3))
-
-
-def _header(path: Path) -> list[str]:
-    with open(path, newline="") as f:
-        return next(csv.reader(f), [])
-
-
-def _add_missing_columns(path: Path, d: int, term_names: tuple[str, ...],
-                         constraint_names: tuple[str, ...] = ()) -> None:
-    """Rewrite an old log (no ``continuity_error``, no term or constraint columns) with the
-    full header, the missing columns ``nan``, atomically."""
-    columns = _columns(d, term_names, constraint_names)
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        with open(path, newline="") as old:
-            rows = csv.reader(old)
-            where = {name: k for k, name in enumerate(next(rows))}
-            for row in rows:
-                if row:
-                    writer.writerow([row[where[name]] if name in where else "nan" for name in columns])
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+def _columns(d: int, term_names: tuple[str, ...] = ()) -> list[str]:
+    return ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + [f"term {n}" for n in term_names] + [
+        "continuity_error"]
 
 
 def _truncate_partial_line(path: Path) -> None:

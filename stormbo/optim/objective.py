@@ -5,8 +5,7 @@ with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and
 plain function with ``f.bounds = ...``. An objective that also has the method of
 :class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
 evaluations persisted one by one as they finish; one that is a known sum of terms
-(:class:`TermObjective`) has each term of each evaluation recorded, and the continuous
-proxies of its constraint terms (:class:`ConstrainedObjective`).
+(:class:`TermObjective`) has each term of each evaluation recorded.
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Objective", "BatchObjective", "TermObjective", "ConstrainedObjective"]
+__all__ = ["Objective", "BatchObjective", "TermObjective"]
 
 
 @runtime_checkable
@@ -53,18 +52,3 @@ class TermObjective(Objective, Protocol):
 
     def terms(self, X: Any) -> np.ndarray:
         r"""``n x n_terms`` term values of ``X`` (``n x d``); each row sums to its value."""
-
-
-@runtime_checkable
-class ConstrainedObjective(TermObjective, Protocol):
-    r"""A :class:`TermObjective` some of whose terms are penalties for breaking a limit.
-
-    Attributes:
-        constraint_names: The ``n_constraints`` names of those terms (among ``term_names``).
-    """
-
-    constraint_names: tuple[str, ...]
-
-    def constraints(self, X: Any) -> np.ndarray:
-        r"""``n x n_constraints`` continuous proxies of the limits at ``X`` (``n x d``):
-        ``<= 0`` exactly where the term is 0."""

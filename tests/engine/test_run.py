@@ -4,6 +4,7 @@ import pytest
 from stormbo.engine.errors import SimulationError
 from stormbo.engine.inp import resolve_inp
 from stormbo.engine.run import Task, run
+from stormbo.objectives import Reading
 from stormbo.scenarios import Gamma, GammaPystorms, Theta
 from tests.oracles import imports_torch
 
@@ -99,20 +100,19 @@ def _depths_and_flood_volume(inp, settings, nodes):
     return peak, volume
 
 
-@pytest.mark.parametrize("x", [[0.0, 0.0], [0.05, 1.0], [0.5, 0.5], [1.0, 1.0]])
-def test_the_flooding_proxies_are_the_fill_then_the_flooded_volume_and_agree_with_the_penalties(x):
+@pytest.mark.parametrize("x", [[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]])
+def test_a_nodes_statistics_are_read_as_a_plain_loop_on_the_engine_computes_them(x):
     theta = Theta(max_workers=0)
-    result = run(theta._task(np.array(x)))
-    nodes = [t.node for t in theta.objective.constraint_terms]
-    assert nodes == ["P1", "P2"] and theta.constraint_names == ("Flooding P1", "Flooding P2")
-    peak, volume = _depths_and_flood_volume(resolve_inp("pystorms:theta"), theta._task(np.array(x)).settings, nodes)
-    penalties = result.terms[[theta.term_names.index(n) for n in theta.constraint_names]]
-    for k, n in enumerate(nodes):
-        # P1 and P2 are storage units 2 ft deep ([STORAGE] of theta.inp), no surcharge
-        if volume[n] == 0.0:
-            assert penalties[k] == 0.0 and result.constraints[k] <= 0.0
-            assert result.constraints[k] == pytest.approx(peak[n] / 2.0 - 1.0, rel=1e-12, abs=1e-15)
-        else:  # the volume from whole-second clock steps: within 1% of SWMM's own
-            assert penalties[k] > 0.0 and result.constraints[k] > 0.0
-            assert result.constraints[k] == pytest.approx(np.log1p(volume[n]), rel=1e-2 / np.log1p(volume[n]))
-    assert (result.constraints > 0).tolist() == (penalties > 0).tolist()
+    task = theta._task(np.array(x))
+    nodes = ["P1", "P2"]
+    stats = [Reading("node", n, q) for n in nodes for q in ("peak_depth", "flood_depth", "flood_volume")]
+    result = run(Task(task.inp, task.settings, task.objective, record=tuple(stats)))
+    assert result.value == run(task).value  # recording changes nothing
+    peak, volume = _depths_and_flood_volume(resolve_inp("pystorms:theta"), task.settings, nodes)
+    for n in nodes:
+        final = {q: result.series[Reading("node", n, q)][-1] for q in ("peak_depth", "flood_depth", "flood_volume")}
+        assert final["peak_depth"] == pytest.approx(peak[n], rel=1e-12, abs=1e-15)
+        assert final["flood_depth"] == pytest.approx(2.0, rel=1e-12)  # P1 and P2 are storage units 2 ft deep ([STORAGE] of theta.inp)
+        # the volume from whole-second clock steps: within 1% of SWMM's own
+        assert final["flood_volume"] == pytest.approx(volume[n], rel=1e-2, abs=1e-9)
+    assert any(volume[n] > 0 for n in nodes) == (x == [0.0, 0.0])  # closed valves flood

@@ -45,3 +45,11 @@ def exact_gp(model, train_X, train_Y, noise, X):
 def by_hand():
     """``exact_gp``, the independent oracle of the posterior tests."""
     return exact_gp
+
+
+@pytest.fixture
+def branin():
+    """A cheap plain-function objective (:class:`tests.optim.conftest.Branin`)."""
+    from tests.optim.conftest import Branin
+
+    return Branin()

@@ -2,7 +2,6 @@ import shutil
 import warnings
 
 import numpy as np
-import pandas as pd
 import pytest
 import torch
 from botorch.fit import fit_gpytorch_mll
@@ -157,73 +156,3 @@ def test_the_joint_fit_can_be_capped_and_the_cap_is_part_of_the_run():
     assert "composite_fit_steps" not in BayesianOptimization(Parts(), budget=6, composite=False).config()
     with pytest.raises(ValueError, match="composite_fit_steps must be a positive integer"):
         BayesianOptimization(Parts(), budget=6, composite=True, composite_fit_steps=0)
-
-
-class Walled(Parts):
-    """:class:`Parts` whose wall is a penalty: 1e6 where ``x_1 > 0.6`` (the proxy ``x_1 - 0.6``)
-    instead of 1e3 per unit; its minimum is still 1 at (0.72, 0.41)."""
-
-    term_names = ("a", "b", "wall", "offset")
-    constraint_names = ("wall",)
-
-    def terms(self, X):
-        X = np.asarray(X, dtype=np.float64)
-        a = 100.0 * (X[:, 0] - 0.72) ** 2
-        b = 10.0 * (X[:, 1] - 0.41) ** 2
-        return np.column_stack([a, b, 1e6 * (X[:, 1] > 0.6), np.ones(len(X))])
-
-    def constraints(self, X):
-        return (np.asarray(X, dtype=np.float64)[:, 1] - 0.6)[:, None]
-
-
-def test_penalties_as_constraints_leave_the_penalty_out_of_the_sum_and_model_its_proxy():
-    X = np.random.default_rng(1).random((14, 2))
-    T, C = Walled().terms(X), Walled().constraints(X)
-    y = T.sum(1)
-    assert 0 < (C[:, 0] > 0).sum() < len(X)
-    fitted = fit_terms(X, T, np.array([[0.0, 0.0], [1.0, 1.0]]), seed=0, C=C, constrained=[2])
-    assert fitted.kept.tolist() == [0, 1] and fitted.proxies.tolist() == [0] and fitted.constant == 1.0
-    assert fitted.model.num_outputs == 3 and fitted.in_sum.tolist() == [True, True, False, True]
-    with torch.no_grad():
-        mean = fitted.model.posterior(torch.as_tensor(X)).mean  # n x 3
-    np.testing.assert_allclose(mean[:, 2].numpy(), np.sign(C[:, 0]) * np.log1p(np.abs(C[:, 0])), atol=0.02)
-    (wall,) = fitted.constraints()
-    assert torch.equal(wall(mean), mean[..., 2])
-    # the objective of the samples is the sum without the wall, whatever the wall's output says
-    samples = mean.unsqueeze(0).clone()
-    samples[..., 2] = 1e3
-    expected = -np.log1p(np.clip(np.expm1(mean[:, 0].numpy()), 0, None) + np.clip(np.expm1(mean[:, 1].numpy()), 0, None)
-                         + 1.0)
-    np.testing.assert_allclose(fitted.objective()(samples).squeeze(0).numpy(), expected, rtol=1e-12)
-    acq = composite_acquisition(fitted, "logei", X, y, mc_samples=64, seed=0, T=T, C=C)
-    # the oracle of best_f: a loop over the evaluations that kept the limit, their sum without the wall
-    best = min(T[i, 0] + T[i, 1] + T[i, 3] for i in range(len(X)) if C[i, 0] <= 0.0)
-    assert float(acq.best_f) == pytest.approx(-np.log1p(best), rel=1e-15)
-    # at a decision with the same predicted sum, the side of the wall decides
-    inside, outside = torch.tensor([[[0.72, 0.45]]]), torch.tensor([[[0.72, 0.95]]])
-    with torch.no_grad():
-        assert float(acq(inside)) > float(acq(outside)) + 5.0  # log-acquisition: e^5 times as large
-
-
-def test_constrained_bo_is_part_of_the_run_resumes_and_refuses_what_has_no_constraint_terms(tmp_path, branin):
-    with pytest.raises(ValueError, match="constraint terms"):
-        BayesianOptimization(Parts(), budget=6, composite=True, constraints=True)  # Parts' wall is a cost
-    with pytest.raises(ValueError, match="composite=False"):
-        BayesianOptimization(Walled(), budget=6, composite=False, constraints=True)
-    assert BayesianOptimization(Walled(), budget=6, composite=True, constraints=True).config()["constraints"] is True
-    assert "constraints" not in BayesianOptimization(Walled(), budget=6, composite=True).config()
-    full = BayesianOptimization(Walled(), budget=10, seed=2, composite=True, constraints=True, out=tmp_path / "a",
-                                **FAST).run()
-    again = BayesianOptimization(Walled(), budget=10, seed=2, composite=True, constraints=True, **FAST).run()
-    assert same_history(full.history, again.history)
-    log = pd.read_csv(tmp_path / "a" / "evaluations.csv").sort_values("evaluation")
-    np.testing.assert_array_equal(log["constraint wall"].to_numpy(), log["x_1"].to_numpy() - 0.6)
-    assert full.best_y < 1.5  # the minimum is 1
-    cut = tmp_path / "cut"
-    shutil.copytree(tmp_path / "a", cut)
-    (cut / "result.json").unlink()
-    lines = (cut / "evaluations.csv").read_text().splitlines(keepends=True)
-    (cut / "evaluations.csv").write_text("".join(lines[:8]))
-    bo = BayesianOptimization(Walled(), budget=10, seed=2, composite=True, constraints=True, out=cut, resume=True,
-                              **FAST)
-    assert same_history(bo.run().history, full.history) and bo.last_evaluations.n_simulated == 3

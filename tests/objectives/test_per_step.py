@@ -79,26 +79,3 @@ def test_composition_sums_terms_and_shares_readings(series):
 def test_a_non_finite_number_is_refused_where_the_term_is_built(make):
     with pytest.raises(ValueError, match="must be finite"):
         make()
-
-
-def test_a_pure_penalty_is_a_constraint_whose_proxy_is_positive_exactly_when_it_is(series):
-    node = "1"
-    stats = {q: Reading("node", node, q) for q in ("peak_depth", "flood_depth", "flood_volume")}
-    dry, brim, flooded = ({**series, stats["peak_depth"]: np.array([p]), stats["flood_depth"]: np.array([4.0]),
-                           stats["flood_volume"]: np.array([v])} for p, v in ((1.0, 0.0), (4.0, 0.0), (4.0, 250.0)))
-    term = Flooding(node, weight=0.0, penalty=1e9)
-    assert term.is_constraint and term.constraint_readings == tuple(stats.values())
-    # the oracle: fill - 1 (a quarter full: -0.75, at the brim: 0), then log(1 + volume) above it
-    assert term.constraint(dry) == -0.75 and term.constraint(brim) == 0.0
-    assert term.constraint(flooded) == pytest.approx(np.log(251.0), rel=1e-15)
-    for cost in (Flooding(node, weight=1e4), Flooding(node, weight=1e4, penalty=1e6), FlowExceedance("O1", 4.0)):
-        assert not cost.is_constraint and cost.constraint_readings == ()  # a cost of the flooding, not a limit
-    d = series[Reading("node", "1", "depth")][-1]
-    left = FinalDepth("1", above=0.1, weight=0.0, penalty=7e5)
-    assert left.is_constraint and left.constraint(series) == d - 0.1
-    assert not FinalDepth("1", above=0.1, weight=1e3).is_constraint
-    objective = FlowExceedance("O1", 4.0) + term + left + Flooding("2", weight=1e4)
-    assert objective.constraint_names == ("Flooding 1", "FinalDepth 1")
-    assert objective.proxy_readings == tuple(stats.values()) + (Reading("node", "1", "depth"),)
-    assert objective.constraint_values(flooded).tolist() == [term.constraint(flooded), d - 0.1]
-    assert term.constraint_names == ("Flooding 1",)  # a term alone is an objective too

@@ -139,26 +139,6 @@ def test_bo_never_repeats_a_decision():
     assert len(np.unique(X)) == 15
 
 
-@pytest.mark.parametrize("y, method", [
-    (np.array([1.3e3, 2.0e3, 5.5e3, 1.2e4, 3.1e5, 7.5e8]), "box-cox"),  # positive: Box-Cox
-    (np.array([-4.0, -1.0, 0.0, 0.5, 2.0, 9.0, 30.0]), "yeo-johnson"),  # not: Yeo-Johnson
-])
-def test_power_transform_is_hebos_rule_through_scipy(y, method):
-    # oracle: scipy's own Box-Cox / Yeo-Johnson (lambda by maximum likelihood) of y / std(y),
-    # standardized: HEBO's outcome transform
-    from scipy import stats
-
-    scaled = y / y.std()
-    z = stats.boxcox(scaled)[0] if method == "box-cox" else stats.yeojohnson(scaled)[0]
-    expected = (z - z.mean()) / z.std()
-    assert np.allclose(TRANSFORMS["power"](y), expected, rtol=1e-5, atol=1e-5)
-    assert np.array_equal(np.argsort(TRANSFORMS["power"](y)), np.argsort(y))  # monotone
-
-
-def test_power_transform_of_a_constant_is_zero():
-    assert np.array_equal(TRANSFORMS["power"](np.full(4, 7.0)), np.zeros(4))
-
-
 def test_initial_x_opens_the_design_and_sobol_completes_it(branin):
     warm = np.array([[0.5, 0.5], [1.0, 1.0]])
     bo = BayesianOptimization(branin, budget=9, seed=2, n_init=5, initial_X=warm, **FAST)

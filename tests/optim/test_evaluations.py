@@ -190,17 +190,14 @@ def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_l
         assert on_disk["flagged"].tolist() == [True, True] and on_disk["continuity_error"].tolist() == errors
         fine = RandomSearch(theta, budget=2, seed=0, progress=False).run().history
         assert fine["flagged"].tolist() == [False, False] and (fine["continuity_error"].abs() < 1.0).all()
-        # a log written before the column existed: read, resumed, extended, the column added
+        # a log of other columns (here without continuity_error) is refused, nothing simulated
         old = tmp_path / "old"
         RandomSearch(env, budget=2, seed=0, out=old, progress=False).run()
         log = pd.read_csv(old / "evaluations.csv")
         log.drop(columns="continuity_error").to_csv(old / "evaluations.csv", index=False)
-        assert set(read_log(old / "evaluations.csv", 2)) == {0, 1}
-        longer = RandomSearch(env, budget=3, seed=0, out=old, resume=True, progress=False).run().history
-    assert longer["y"].tolist()[:2] == h["y"].tolist()
-    assert np.isnan(longer["continuity_error"][:2]).all() and longer["flagged"].tolist() == [False, False, True]
-    assert list(pd.read_csv(old / "evaluations.csv").columns)[-1] == "continuity_error"
-    assert len(read_log(old / "evaluations.csv", 2)) == 3
+        with pytest.raises(ResumeError, match="has the columns .* a run of this objective writes"):
+            RandomSearch(env, budget=3, seed=0, out=old, resume=True, progress=False).run()
+    assert pd.read_csv(old / "evaluations.csv").equals(log.drop(columns="continuity_error"))  # left as it was
     assert "continuity_error" not in RandomSearch(Branin(), budget=2, seed=0, progress=False).run().history
 
 
@@ -217,8 +214,7 @@ def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resu
         assert np.array_equal(ev.terms, theta.terms(ev.X))
         log = pd.read_csv(tmp_path / "run" / "evaluations.csv")
         assert list(log.columns) == (["evaluation", "y", "seconds", "x_0", "x_1"]
-                                     + [f"term {n}" for n in theta.term_names]
-                                     + [f"constraint {n}" for n in theta.constraint_names] + ["continuity_error"])
+                                     + [f"term {n}" for n in theta.term_names] + ["continuity_error"])
         log = log.sort_values("evaluation")  # written in completion order
         assert np.array_equal(log[[f"term {n}" for n in theta.term_names]].to_numpy(), ev.terms)
         longer = RandomSearch(theta, budget=4, seed=1, out=tmp_path / "run", resume=True, progress=False)
@@ -226,21 +222,17 @@ def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resu
         back = longer.last_evaluations
         assert back.n_simulated == 1 and np.array_equal(back.terms[:3], ev.terms)  # from disk, bit for bit
         assert np.array_equal(back.terms[3], theta.terms(back.X[3:])[0])
-        # a log written before the term columns: resumed with nan terms, the columns added
+        # a log without the term columns (or with another objective's) is refused
         old = tmp_path / "old"
         RandomSearch(theta, budget=2, seed=1, out=old, progress=False).run()
         frame = pd.read_csv(old / "evaluations.csv")
-        frame.drop(columns=[f"term {n}" for n in theta.term_names]
-                   + [f"constraint {n}" for n in theta.constraint_names]).to_csv(old / "evaluations.csv", index=False)
-        assert len(read_log(old / "evaluations.csv", 2)) == 2
-        resumed = RandomSearch(theta, budget=3, seed=1, out=old, resume=True, progress=False)
-        resumed.run()
-    terms = resumed.last_evaluations.terms
-    assert np.isnan(terms[:2]).all() and np.array_equal(terms[2], back.terms[2])
-    assert list(pd.read_csv(old / "evaluations.csv").columns) == list(log.columns)
-    assert resumed.last_evaluations.y.tolist() == back.y[:3].tolist()
+        frame.drop(columns=[f"term {n}" for n in theta.term_names]).to_csv(old / "evaluations.csv", index=False)
+        with pytest.raises(ResumeError, match="columns"):
+            RandomSearch(theta, budget=3, seed=1, out=old, resume=True, progress=False).run()
+    assert len(read_log(old / "evaluations.csv", 2)) == 2  # its own columns: read as they are
+    assert set(read_log(tmp_path / "run" / "evaluations.csv", 2, theta.term_names)) == {0, 1, 2, 3}
     with pytest.raises(ResumeError, match="columns"):  # another objective's terms are not read as these
-        read_log(old / "evaluations.csv", 2, term_names=("FlowExceedance 9",))
+        read_log(tmp_path / "run" / "evaluations.csv", 2, term_names=("FlowExceedance 9",))
 
 
 def test_a_plain_objective_with_terms_has_them_recorded_and_one_without_has_none(branin):

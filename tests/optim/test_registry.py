@@ -54,7 +54,7 @@ def test_risk_bo_refuses_an_objective_without_storms(branin):
 
 
 RUN_EVERY_OPTIMIZER = """
-import hashlib, sys
+import sys
 import torch
 from stormbo.optim import make_optimizer
 from tests.optim.peers import Bowl
@@ -66,8 +66,8 @@ class TermBowl(Bowl):  # the bowl as a known sum of two terms: BO's composite fo
 
 for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermBowl())]:
     result = make_optimizer(name, objective, 12, 0, progress=False).run()
-    history = result.history[["x_0", "x_1", "y"]].to_numpy()
-    print(name, type(objective).__name__, hashlib.sha256(history.tobytes()).hexdigest())
+    # the history itself (repr: every bit), so that two processes that differ show where
+    print(name, type(objective).__name__, result.history[["x_0", "x_1", "y"]].to_numpy().tolist())
 """
 
 

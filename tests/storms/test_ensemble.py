@@ -275,19 +275,10 @@ def test_a_storm_varying_in_space_rains_each_gages_share_on_its_subcatchments(tm
     assert len(set(np.round(storms.gage_factors[g][k], 12) for g in used)) == 3  # three different rains
 
 
-#: UncertainTheta's default storms as HEAD (12e408b) produced them: sha256 of the intensities'
-#: bytes, of the CSV, and of the written networks of storms 0, 7 and 19.
-THETA_HEAD = {"intensity": "d906bcbe9811e6eab35ba86f3bfcc958daab7864adeafbaa16533ac2b41a8a39",
-              "csv": "2172540d258fa3de962dda15c371dfe962747cc0f6292bc600e674c04a40b802",
-              0: "2dd4cd6cd8538e94707e027fb58cd36fbc6dfc47f306a9f8775f9cb54ae856f5",
-              7: "beb09886403002a929bb7a5e0edae38ce48be61a5a50cbf115cec7f6526a9756",
-              19: "7cd03924f65bd673d3c8dc1fcd7d4fd63693d2a2395033f09ef22568f33c3f9f"}
-
-
-def test_uncertain_thetas_storms_and_files_are_unchanged(tmp_path):
-    import hashlib
+def test_uncertain_thetas_storms_are_their_definition_and_its_networks_rain_them(tmp_path):
     from pathlib import Path
 
+    from stormbo.engine.inp import sections, tokens
     from stormbo.scenarios.uncertain_theta import UncertainTheta, default_storms
 
     storms = default_storms()
@@ -301,9 +292,25 @@ def test_uncertain_thetas_storms_and_files_are_unchanged(tmp_path):
     expected = np.diff(np.interp(np.arange(289) / 12.0, hours, fraction))[None, :] * depths[:, None] * 12.0
     assert storms.intensity == pytest.approx(expected, rel=1e-12, abs=1e-15)
     assert storms.gage_factors == {}
-    sha = lambda b: hashlib.sha256(b).hexdigest()  # noqa: E731
-    assert sha(storms.intensity.tobytes()) == THETA_HEAD["intensity"]
-    assert sha(storms.to_csv(tmp_path / "t.csv").read_bytes()) == THETA_HEAD["csv"]
+    base = Path(THETA).read_text().splitlines()
+    found = sections(base)
+    rain_lines = set(found["TIMESERIES"]) | set(found["RAINGAGES"])
     with UncertainTheta(max_workers=0) as env:
+        assert env.storms == storms
         for k in (0, 7, 19):
-            assert sha(Path(env.storm_inp(k)).read_bytes()) == THETA_HEAD[k]
+            text = Path(env.storm_inp(k)).read_text()
+            series, reads = _series(text)
+            # the one gage reads the storm, 5-minute intensities exactly as drawn, then a last 0
+            assert list(reads) == ["1"] and series[reads["1"]] == storms.intensity[k].tolist() + [0.0]
+            lines = text.splitlines()
+            times = [tokens(lines[i])[1] for i in sections(lines)["TIMESERIES"]
+                     if tokens(lines[i]) and tokens(lines[i])[0] == reads["1"]]
+            assert times == [f"{m // 60}:{m % 60:02d}" for m in range(0, 1445, 5)]
+            options = {tokens(lines[i])[0]: tokens(lines[i])[1] for i in sections(lines)["OPTIONS"] if tokens(lines[i])}
+            # theta starts 02/25/2018 00:00: 24 h of storm and 12 h of draining
+            assert (options["END_DATE"], options["END_TIME"]) == ("02/26/2018", "12:00:00")
+            # everything but the rain and the end of the run is the network's own, line by line
+            kept = [line for i, line in enumerate(base) if i not in rain_lines and not line.startswith("END_")]
+            written = sections(lines)
+            ours = set(written["TIMESERIES"]) | set(written["RAINGAGES"])
+            assert [line for i, line in enumerate(lines) if i not in ours and not line.startswith("END_")] == kept
