@@ -8,6 +8,10 @@ what it must be, before any simulation.
     >>> integer(7, "n_init (the initial Sobol design)", 2, 5, bounds="[2, budget=5]")
     Traceback (most recent call last):
     ValueError: n_init (the initial Sobol design) must be an integer in [2, budget=5], got 7
+    >>> number(0.9, "alpha", 0.0, 1.0, closed=False)    # a real number in (0, 1)
+    0.9
+    >>> choice("cvar", "risk", ("cvar", "var", "mean", "worst"))
+    'cvar'
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["integer", "is_integer"]
+__all__ = ["choice", "integer", "is_integer", "number"]
 
 
 def is_integer(value: Any) -> bool:
@@ -56,3 +60,57 @@ def integer(value: Any, name: str, low: int | None = 1, high: int | None = None,
     else:
         what = "an integer" if low is None else f"an integer >= {low}"
     raise ValueError(f"{name} must be {what}{' or None' if none else ''}, got {value!r}")
+
+
+def number(value: Any, name: str, low: float | None = None, high: float | None = None, *, closed: bool = True,
+           none: bool = False) -> float | None:
+    r"""``value`` as a finite ``float`` in ``[low, high]`` (``(low, high)`` if not ``closed``), or
+    a ``ValueError`` that names it.
+
+    Args:
+        value: The argument (a Python or numpy real number; ``bool`` is refused).
+        name: Its name in the message (e.g. ``"alpha"``).
+        low: The smallest value allowed (None: no lower bound).
+        high: The largest value allowed (None: no upper bound).
+        closed: Whether ``low`` and ``high`` themselves are allowed.
+        none: Whether None is allowed (then returned as is).
+
+    Returns:
+        ``float(value)``, or None when ``none`` and ``value`` is None.
+    """
+    if none and value is None:
+        return None
+    real = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    if real and np.isfinite(value):
+        above = low is None or (value >= low if closed else value > low)
+        below = high is None or (value <= high if closed else value < high)
+        if above and below:
+            return float(value)
+    if low is not None and high is not None:
+        what = f"a number in {'[' if closed else '('}{low:g}, {high:g}{']' if closed else ')'}"
+    elif low is not None or high is not None:
+        what = f"a number {'>' if low is not None else '<'}{'=' if closed else ''} {low if low is not None else high:g}"
+    else:
+        what = "a finite number"
+    raise ValueError(f"{name} must be {what}{' or None' if none else ''}, got {value!r}")
+
+
+def choice(value: Any, name: str, options: Any) -> Any:
+    r"""``value`` if it is one of ``options`` (any container: a tuple, a dict's keys), or a
+    ``ValueError`` that names them.
+
+    Args:
+        value: The argument.
+        name: Its name in the message (e.g. ``"risk"``).
+        options: The values allowed.
+
+    Returns:
+        ``value``.
+    """
+    try:
+        allowed = value in options
+    except TypeError:  # unhashable
+        allowed = False
+    if allowed:
+        return value
+    raise ValueError(f"{name} must be one of {', '.join(str(o) for o in options)}, got {value!r}")

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from botorch.acquisition import AcquisitionFunction, qLogExpectedImprovement, qLogNoisyExpectedImprovement
 from botorch.sampling import SobolQMCNormalSampler
+from botorch.utils.sampling import manual_seed
 
 from stormbo.models.composite import TermModel, bilog
 
@@ -35,7 +36,7 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
         X: ``n x d`` evaluated decisions.
         y: ``n`` evaluated performances (lower is better; the sums of the terms).
         mc_samples: Quasi-MC samples of the terms' joint posterior.
-        seed: Seed of the sampler.
+        seed: Seed of the sampler (and of ``qlognei``'s pruning of the baseline).
 
     Returns:
         The acquisition function (higher is better).
@@ -44,7 +45,8 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
         raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
     sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
     if name == "qlognei":
-        return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.tensor(np.asarray(X, dtype=np.float64)),
-                                            sampler=sampler, objective=terms.objective(), prune_baseline=True)
+        with manual_seed(seed):  # the pruning of the baseline draws its own samples (BoTorch: unseeded)
+            return qLogNoisyExpectedImprovement(terms.model, X_baseline=torch.tensor(np.asarray(X, dtype=np.float64)),
+                                                sampler=sampler, objective=terms.objective(), prune_baseline=True)
     best_f = (-bilog(torch.tensor(np.asarray(y, dtype=np.float64)))).max()  # the best evaluated sum
     return qLogExpectedImprovement(terms.model, best_f=best_f, sampler=sampler, objective=terms.objective())

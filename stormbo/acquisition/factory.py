@@ -82,7 +82,9 @@ def make_acquisition(
         train_Y: ``n x 1`` training targets in the model's output scale.
         q: Batch size the acquisition will be optimized for.
         mc_samples: Quasi-MC samples of the MC forms.
-        seed: Seed of the MC sampler.
+        seed: Seed of the MC sampler (and of the noisy forms' pruning of the baseline, which
+            BoTorch's ``prune_inferior_points`` would otherwise draw from torch's global
+            generator: the same seed gives the same acquisition whatever ran before).
 
     Returns:
         The acquisition function.
@@ -98,7 +100,8 @@ def make_acquisition(
     sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
     if kind == "mc":
         return cls(model=model, best_f=train_Y.max(), sampler=sampler)
-    return cls(model=model, X_baseline=train_X, sampler=sampler, prune_baseline=True)
+    with manual_seed(seed):  # the pruning of the baseline draws its own samples (BoTorch: unseeded)
+        return cls(model=model, X_baseline=train_X, sampler=sampler, prune_baseline=True)
 
 
 def optimize_acquisition(

@@ -122,7 +122,7 @@ def fit_terms(X: np.ndarray, T: np.ndarray, bounds: np.ndarray, seed: int, max_s
     if not len(kept):
         return TermModel(None, kept, nonnegative, constant, None)
     train_X = torch.tensor(X)  # copies (torch.tensor): X may be a read-only view of a pandas frame
-    train_Y = bilog(torch.tensor(T[:, kept]))
+    train_Y = bilog(torch.tensor(np.ascontiguousarray(T[:, kept])))  # row-major: the fit's float order
     B = torch.as_tensor(bounds, dtype=torch.double)
     with manual_seed(seed):
         model = SingleTaskGP(train_X, train_Y, input_transform=Normalize(d=X.shape[1], bounds=B),

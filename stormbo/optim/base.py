@@ -19,7 +19,7 @@ import numpy as np
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
 from stormbo.optim.log import environment
 from stormbo.optim.objective import Objective
-from stormbo.validation import integer
+from stormbo.validation import integer, is_integer
 
 
 def _policy_of(objective: Any) -> dict:
@@ -130,9 +130,37 @@ class Optimizer:
             (self.out / "result.json").write_text(json.dumps(saved, indent=2))
         return result
 
+    def default_n_init(self) -> int:  # pragma: no cover - optimizers with an initial design define it
+        """The size of the initial design when ``n_init`` is not given (a function of the budget)."""
+        raise NotImplementedError
+
+    def _n_init(self, n_init: int | None, low: int, name: str = "n_init") -> int:
+        r"""The initial design's size: ``n_init`` checked to be in ``[low, budget]``, or
+        :meth:`default_n_init` when None. The one check of every optimizer with an initial
+        design (BO, risk-aware BO, SMAC); a default one is taken over by a run extended to a
+        larger budget from the run it extends (:meth:`_adopt`)."""
+        self._n_init_low, self._n_init_default = low, n_init is None
+        if n_init is None:
+            return self.default_n_init()
+        return integer(n_init, name, low, self.budget, bounds=f"[{low}, budget={self.budget}]")
+
     def _adopt(self, saved: dict) -> None:
-        """Take over from the run being resumed the defaults that depend on the budget
-        (e.g. BO's default ``n_init``), so that a run extended to a larger budget continues."""
+        """Take over from the run being resumed (its ``run.json``) the defaults that depend on
+        the budget, so that a run extended to a larger budget continues the one it extends:
+        the default ``n_init`` (:meth:`_n_init`)."""
+        n_init = saved.get("n_init")
+        if getattr(self, "_n_init_default", False) and is_integer(n_init) and self._n_init_low <= n_init <= self.budget:
+            self.n_init = int(n_init)
+
+    def _seed(self, *keys: int) -> int:
+        r"""The seed of one random step of the run (a model fit, a sampler, a draw): a 32-bit
+        integer from ``(seed, *keys)`` by numpy's ``SeedSequence``, e.g. ``keys = (iteration,)``.
+        The same seed and keys give the same step, so a resumed run replays itself."""
+        return int(np.random.SeedSequence([self.seed, *keys]).generate_state(1)[0])
+
+    def _rng(self, *keys: int) -> np.random.Generator:
+        """A numpy generator of one random step of the run, from ``(seed, *keys)`` as :meth:`_seed`."""
+        return np.random.default_rng(np.random.SeedSequence([self.seed, *keys]))
 
     def _optimize(self, evaluations: Evaluations) -> dict | None:  # pragma: no cover
         raise NotImplementedError

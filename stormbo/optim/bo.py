@@ -47,17 +47,12 @@ MC objective (:mod:`stormbo.models.composite`; Astudillo & Frazier 2019). ``tran
 plays no part: the sum is improved on ``-Bilog(y)``. An objective without terms (a plain
 function, a storm ensemble) gets one GP of ``-transform(y)``, as does ``composite=False``.
 
-Determinism: every random step (Sobol design, model fits, MC samplers, raw samples of
-``optimize_acqf``) is seeded from ``seed`` and the iteration number, so the same seed gives
-the same history bit for bit on the same machine, and a resumed run replays itself. A
-run extended to a larger budget replays its batches as they were (the last one cut to the
-old budget), so with ``q = 1`` it equals a run of the larger budget from the start; with
-``q > 1`` its first evaluations equal the shorter run's.
+The loop (initial design, batches, replay on resume, recommendation) and its determinism are
+:mod:`stormbo.optim.bo_base`'s, shared with risk-aware BO.
 """
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -73,12 +68,13 @@ from stormbo.acquisition import (
     thompson_sampling,
 )
 from stormbo.acquisition.composite import COMPOSITE_ACQUISITIONS, composite_acquisition
-from stormbo.models import MODELS
+from stormbo.models import MODELS, gp_options
 from stormbo.models.composite import fit_terms
 from stormbo.models.utils import jitter_context, torch_threads
-from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.base import Objective, from_unit
+from stormbo.optim.bo_base import BOBase
 from stormbo.optim.evaluations import Evaluations, reported_terms
-from stormbo.validation import integer
+from stormbo.validation import choice, integer
 
 
 def _rank(y: np.ndarray) -> np.ndarray:
@@ -109,7 +105,7 @@ def default_n_init(budget: int) -> int:
     return min(5, budget - 1) if budget > 2 else budget
 
 
-class BayesianOptimization(Optimizer):
+class BayesianOptimization(BOBase):
     r"""Algorithm 1: Sobol design, then fit / acquire / evaluate until the budget.
 
     Example:
@@ -133,15 +129,14 @@ class BayesianOptimization(Optimizer):
         raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the MC acquisitions (default None: 128 for composite
             BO, 256 for the scalar GP's MC forms). 128 for composite was chosen by the A/B of
-            ``docs/bo_ab.md`` against 256: level on gamma (30 seeds: 17 wins, 13 losses,
+            ``docs/decisions.md`` against 256: level on gamma (30 seeds: 17 wins, 13 losses,
             p = 0.72) and epsilon (10 seeds: 5 / 5), better on the cheap suite (26 / 14,
             p = 0.036) and 10% faster an iteration at d = 11.
         model_options: Extra keyword arguments of the model (e.g. ``{"ard": False}``). For
-            ``model="gp"`` the default is ``{"priors": "dim-scaled"}``: MAP with BoTorch's
-            dimension-scaled priors (Hvarfner et al. 2024), chosen by the A/B of
-            ``docs/bo_ab.md`` (gamma, 30 seeds: median best 354 against 997 for the
-            prior-free fit, 22 wins of 30, Wilcoxon p = 0.0024; 31 wins, 13 losses on the
-            five-problem suite); ``{"priors": None}`` is the prior-free maximum likelihood.
+            ``model="gp"`` the defaults are ``stormbo.models.GP_DEFAULTS["bo"]``, MAP with
+            BoTorch's dimension-scaled priors (why, and how it differs from the model's and
+            risk-aware BO's defaults: :mod:`stormbo.models`); ``{"priors": None}`` is the
+            prior-free maximum likelihood.
         composite: Grey-box BO (:mod:`stormbo.models.composite`): model each term of the
             objective (``objective.term_names``; an ``SWMMEnv`` reports them with every
             simulation) with its own GP and acquire on their known sum (qLogEI of
@@ -149,13 +144,13 @@ class BayesianOptimization(Optimizer):
             ``model="gp"``). None (default): composite wherever it applies, i.e. the
             evaluations report terms, ``model="gp"``, one of those acquisitions and a
             deterministic objective (``deduplicate``); else one GP of the transformed
-            performance. Chosen by the A/B of ``docs/bo_ab.md`` against the scalar MAP GP
+            performance. Chosen by the A/B of ``docs/decisions.md`` against the scalar MAP GP
             (gamma, 30 seeds: median best 136.7 against 354, 29 of 30 seeds within 2x of the
             best known value, 25 wins of 30, p = 2.1e-5; epsilon, 10 seeds: median 677
             against 4094, 7 wins; the suite 19 / 8). False: always the scalar GP; True: composite or an error
             (an objective without terms, another model or acquisition).
         composite_fit_steps: L-BFGS-B steps of composite BO's joint fit of the terms' GPs
-            (default 150; None: to convergence). Chosen by the A/B of ``docs/bo_ab.md``: it
+            (default 150; None: to convergence). Chosen by the A/B of ``docs/decisions.md``: it
             keeps every term's MLL within 0.005 and, on one thread, takes 1.58 s an
             iteration on epsilon (d = 11) against 2.63 s; its runs are level with the
             uncapped fit's (gamma, 30 seeds: 28 ties, 2 losses, p = 0.18; epsilon, 10 seeds:
@@ -192,27 +187,18 @@ class BayesianOptimization(Optimizer):
         composite_fit_steps: int | None = 150,
         **kwargs: Any,
     ):
-        super().__init__(objective, budget, seed, **kwargs)
-        if model not in MODELS:
-            raise ValueError(f"model must be one of {list(MODELS)}, got {model!r}")
-        if transform not in TRANSFORMS:
-            raise ValueError(f"transform must be one of {list(TRANSFORMS)}, got {transform!r}")
-        q = integer(q, "q")
-        self._n_init_default = n_init is None
-        if n_init is None:
-            n_init = default_n_init(self.budget)
-        n_init = integer(n_init, "n_init (the initial Sobol design)", 2, self.budget, bounds=f"[2, budget={self.budget}]")
+        super().__init__(objective, budget, seed, n_init=n_init, q=q, num_restarts=num_restarts,
+                         raw_samples=raw_samples, **kwargs)
+        self.model = choice(model, "model", MODELS)
+        self.transform = choice(transform, "transform", TRANSFORMS)
+        q = self.q
         acquisition = (acquisition or default_acquisition(q)).lower()
         if acquisition not in ACQUISITIONS and acquisition != "ts":
             raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}, ts")
         if q > 1 and acquisition != "ts" and ACQUISITIONS[acquisition][1] == "analytic":
             raise ValueError(f"{acquisition} is analytic (q = 1 only); use q{acquisition} for q = {q}")
-        self.n_init, self.model, self.acquisition, self.q = n_init, model, acquisition, q
-        self.transform = transform
-        self.num_restarts, self.raw_samples = num_restarts, raw_samples
-        self.model_options = dict(model_options or {})
-        if model == "gp":
-            self.model_options.setdefault("priors", "dim-scaled")
+        self.acquisition = acquisition
+        self.model_options = gp_options("bo", model_options) if model == "gp" else dict(model_options or {})
         self.deduplicate = bool(deduplicate)
         if composite is None:  # wherever it applies
             composite = (bool(reported_terms(objective)) and model == "gp" and acquisition in COMPOSITE_ACQUISITIONS
@@ -241,17 +227,9 @@ class BayesianOptimization(Optimizer):
                 **({"composite_fit_steps": self.composite_fit_steps} if self.composite and self.composite_fit_steps
                    else {})}
 
-    def _adopt(self, saved: dict) -> None:
-        # a run extended to a larger budget keeps the initial design it started with
-        n_init = saved.get("n_init")
-        if self._n_init_default and isinstance(n_init, int) and 2 <= n_init <= self.budget:
-            self.n_init = n_init
-
-    def initial_design(self, n: int | None = None) -> np.ndarray:
-        """``n x d`` scrambled Sobol points inside the bounds (default ``n_init``)."""
-        n = self.n_init if n is None else n
-        unit = SobolEngine(self.dim, scramble=True, seed=self.seed).draw(n, dtype=torch.double).numpy()
-        return from_unit(unit, self.bounds)
+    def default_n_init(self) -> int:
+        """:func:`default_n_init` of the budget."""
+        return default_n_init(self.budget)
 
     def fit(self, X: np.ndarray, y: np.ndarray, seed: int) -> tuple[Any, torch.Tensor, torch.Tensor]:
         r"""The surrogate of ``-transform(y)`` on ``X`` (``n x d``, ``n``), fitted."""
@@ -261,10 +239,20 @@ class BayesianOptimization(Optimizer):
         model = MODELS[self.model](train_X, train_Y, bounds=bounds, seed=seed, **self.model_options).fit()
         return model, train_X, train_Y
 
-    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int,
+    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int, *,
                 terms: np.ndarray | None = None) -> np.ndarray:
-        r"""The next ``q x d`` decisions given the evaluations so far (``n x d``, ``n``; for
-        ``composite``, ``terms``: their ``n x n_terms`` term values)."""
+        r"""The next ``q x d`` decisions given the evaluations so far.
+
+        Args:
+            X: ``n x d`` evaluated decisions.
+            y: ``n`` their performances.
+            q: Decisions to propose.
+            iteration: The iteration (0-based), which seeds the step.
+            terms: ``n x n_terms`` their term values (composite BO only).
+
+        Returns:
+            ``q x d`` decisions inside the bounds.
+        """
         X, y = np.array(X, dtype=np.float64), np.array(y, dtype=np.float64)  # copies: pandas' may be read-only
         terms = None if terms is None else np.array(terms, dtype=np.float64)
         seed = self._seed(iteration)
@@ -338,28 +326,17 @@ class BayesianOptimization(Optimizer):
             mean = model.posterior(train_X).mean.squeeze(-1)
         return int(torch.argmax(mean)), "lowest model mean among evaluated"
 
-    def _seed(self, iteration: int) -> int:
-        return int(np.random.SeedSequence([self.seed, iteration]).generate_state(1)[0])
+    def next_decisions(self, evaluations: Evaluations, q: int, iteration: int) -> np.ndarray:
+        terms = evaluations.terms if self.composite else None
+        return self.propose(evaluations.X, evaluations.y, q, iteration, terms=terms)
+
+    def recommendation(self, evaluations: Evaluations) -> dict:
+        k, rule = self.recommend(evaluations.X, evaluations.y)
+        return {"recommended_x": evaluations.X[k].copy(),
+                "recommendation": {"rule": rule, "evaluation": k + 1, "y": float(evaluations.y[k])}}
 
     def _optimize(self, evaluations: Evaluations) -> dict:
         if self.composite and not evaluations.term_names:
             raise ValueError(f"composite BO needs the terms of each evaluation, which {self.objective!r} does not "
                              "report (an SWMMEnv reports them through values(..., result_callback=...))")
-        n_sobol = min(max(self.n_init - evaluations.n, 0), evaluations.remaining)  # after initial_X, if any
-        if n_sobol:
-            evaluations.evaluate(self.initial_design(n_sobol))
-        iteration, seconds = 0, []
-        while evaluations.remaining > 0:
-            t0 = time.perf_counter()
-            q = evaluations.batch(self.q)
-            X_next = evaluations.replayed(q)  # a resumed run's batches on disk
-            if X_next is None:
-                terms = evaluations.terms if self.composite else None
-                X_next = self.propose(evaluations.X, evaluations.y, q, iteration, terms)
-                seconds.append(time.perf_counter() - t0)
-            evaluations.evaluate(X_next)
-            iteration += 1
-        k, rule = self.recommend(evaluations.X, evaluations.y)
-        return {"recommended_x": evaluations.X[k].copy(), "iterations": iteration,
-                "seconds_per_iteration": float(np.mean(seconds)) if seconds else 0.0,
-                "recommendation": {"rule": rule, "evaluation": k + 1, "y": float(evaluations.y[k])}}
+        return super()._optimize(evaluations)

@@ -54,13 +54,9 @@ as the last ``x_`` column, so a resumed run replays the storms exactly).
 
 from __future__ import annotations
 
-import math
-import time
-from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
-import pandas as pd
 import torch
 from botorch.acquisition.logei import qLogExpectedImprovement
 from botorch.sampling import SobolQMCNormalSampler
@@ -68,11 +64,13 @@ from torch.quasirandom import SobolEngine
 
 from stormbo.acquisition import optimize_acquisition
 from stormbo.acquisition.risk import RISKS, RiskMeasure, quiet_jitter, risk_weights, transform
-from stormbo.models import HomoscedasticGP
-from stormbo.models.over_storms import OverStorms
-from stormbo.optim.base import Optimizer, from_unit
-from stormbo.optim.evaluations import Evaluations, OptimizationResult
-from stormbo.validation import integer
+from stormbo.models import HomoscedasticGP, gp_options
+from stormbo.models.over_storms import OverStorms, storm_features
+from stormbo.optim.base import from_unit
+from stormbo.optim.bo_base import BOBase
+from stormbo.optim.evaluations import Evaluations
+from stormbo.optim.storm_pairs import PairEvaluations, RiskResult, StormPairs
+from stormbo.validation import choice, integer, number
 
 __all__ = ["RiskAwareBO", "RiskResult", "STORM_RULES", "storm_features", "RISKS", "RiskMeasure", "risk_weights"]
 
@@ -81,110 +79,7 @@ STORM_RULES = ("tail-variance", "variance", "random")
 _TRANSFORMS = ("log", "none")
 
 
-# --- storm features ---------------------------------------------------------------------
-
-def storm_features(storms: Any, features: Sequence[str] | np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
-    r"""The storms as model inputs: ``n_w x p`` features scaled to [0, 1], and their names.
-
-    Args:
-        storms: A :class:`~stormbo.storms.ensemble.StormEnsemble`.
-        features: None (default): every feature of ``storms.features()``, leaving out the
-            constant ones and those affine in one kept before them (an SCS Type II ensemble
-            keeps ``depth`` alone: its peaks are proportional to it); names of those features;
-            or your own ``n_w x p`` array.
-
-    Returns:
-        ``(F, names)``: ``n_w x p`` array in [0, 1] (min-max over the ensemble) and the
-        ``p`` names (``feature_0..`` for an array).
-    """
-    if features is not None and not isinstance(features, (list, tuple)):
-        F = np.asarray(features, dtype=np.float64)
-        if F.ndim == 1:
-            F = F[:, None]
-        if F.ndim != 2 or F.shape[0] != storms.n_storms or not np.all(np.isfinite(F)):
-            raise ValueError(f"features must be a finite n_storms x p array ({storms.n_storms} rows), got "
-                             f"shape {F.shape}")
-        names = [f"feature_{j}" for j in range(F.shape[1])]
-        columns = dict(zip(names, F.T))
-        keep = names
-    else:
-        columns = storms.features()
-        if features is not None:
-            unknown = [f for f in features if f not in columns]
-            if unknown or not features:
-                raise ValueError(f"unknown storm features {unknown}; choose among {', '.join(columns)}")
-            keep = list(dict.fromkeys(features))
-        else:
-            keep = []
-            for name, v in columns.items():
-                if np.ptp(v) <= 1e-9 * max(1.0, float(np.max(np.abs(v)))):
-                    continue
-                if any(abs(np.corrcoef(v, columns[k])[0, 1]) > 1 - 1e-9 for k in keep):
-                    continue
-                keep.append(name)
-            keep = keep or ["depth"]
-    F = np.column_stack([columns[k] for k in keep])
-    span = np.ptp(F, axis=0)
-    F = (F - F.min(axis=0)) / np.where(span > 0, span, 1.0)
-    return F, list(keep)
-
-
-# --- the evaluation path of (decision, storm) pairs ---------------------------------------
-
-class _StormPairs:
-    r"""The objective the evaluation path sees: a row is ``(x_0 .. x_{d-1}, storm)``."""
-
-    def __init__(self, env: Any):
-        self.env, self.d = env, int(env.bounds.shape[1])
-        bounds = env.bounds
-        bounds = np.asarray(bounds.detach().cpu() if hasattr(bounds, "detach") else bounds, dtype=np.float64)
-        self.bounds = np.column_stack([bounds, [0.0, float(env.storms.n_storms - 1)]])
-        self.name = getattr(env, "name", type(env).__name__)
-
-    def values(self, X: np.ndarray, callback: Any = None) -> np.ndarray:
-        X = np.asarray(X, dtype=np.float64)
-        return self.env.storm_values(X[:, :self.d], X[:, self.d].astype(np.int64), callback=callback)
-
-    def __call__(self, X: Any) -> np.ndarray:
-        return self.values(np.asarray(X, dtype=np.float64))[:, None]
-
-
-class _PairEvaluations(Evaluations):
-    r"""Evaluations whose last column is the storm: the history names it ``storm``."""
-
-    def history(self) -> pd.DataFrame:
-        frame = super().history()
-        d = self.X.shape[1] - 1
-        storm = frame.pop(f"x_{d}")
-        frame.insert(3 + d, "storm", storm.astype(np.int64))
-        return frame
-
-    def result(self, seed: int, recommended: np.ndarray | None = None, info: dict | None = None) -> OptimizationResult:
-        base = super().result(seed, recommended, info)
-        d = self.X.shape[1] - 1
-        return RiskResult(base.best_x[:d], base.best_y, base.recommended_x, base.history, base.optimizer, seed,
-                          base.info)
-
-
-@dataclass
-class RiskResult(OptimizationResult):
-    r"""An :class:`~stormbo.optim.OptimizationResult` with the predicted risk.
-
-    Attributes:
-        risk: The predicted risk measure of ``recommended_x`` (original units).
-        best_x, best_y: The decision and performance of the best single simulation (one
-            storm; not a risk).
-    """
-
-    risk: float = math.nan
-
-    def to_dict(self) -> dict:
-        return {**super().to_dict(), "risk": self.risk}
-
-
-# --- the optimizer ----------------------------------------------------------------------
-
-class RiskAwareBO(Optimizer):
+class RiskAwareBO(BOBase):
     r"""BO of a risk measure of the performance over a storm ensemble (see the module).
 
     Example:
@@ -209,19 +104,20 @@ class RiskAwareBO(Optimizer):
         q: Decisions proposed (jointly, by qLogEI of the risk) and simulated in parallel per
             iteration, each under its own storm (by ``storm_rule``, from the model at that
             decision): fewer, larger iterations for large budgets.
-        num_restarts, raw_samples: Of the acquisition's optimization.
+        num_restarts: L-BFGS-B restarts of the acquisition's optimization.
+        raw_samples: Raw samples seeding the restarts.
         mc_samples: Quasi-MC samples of the acquisition and of the predicted risk.
         n_verify: The last simulations that verify the incumbent (see the module), in
             ``[0, budget - n_init]`` (default ``budget // 10``, at most ``budget - n_init``;
             an extended run verifies at the end of each budget it was run to).
-        model_options: Options of :class:`~stormbo.models.HomoscedasticGP` (default
-            ``{"input_warping": True}``: theta's performance falls steeply over the first
-            16% of the opening and is flat after it, see :mod:`stormbo.experiments.uq`).
+        model_options: Options of :class:`~stormbo.models.HomoscedasticGP` (defaults:
+            ``stormbo.models.GP_DEFAULTS["risk-bo"]``, no priors and a learned input warp;
+            why, and how they differ from BO's: :mod:`stormbo.models`).
         **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
     """
 
     name = "risk-bo"
-    evaluations_class = _PairEvaluations
+    evaluations_class = PairEvaluations
     result_fields = ("risk",)
 
     def __init__(
@@ -248,35 +144,24 @@ class RiskAwareBO(Optimizer):
         if not (callable(getattr(env, "storm_values", None)) and hasattr(storms, "features")
                 and hasattr(storms, "n_storms")):
             raise ValueError(f"risk-bo needs an env with a storm ensemble (env.storms, env.storm_values), such as "
-                            f"UncertainTheta or UncertainGamma; got {type(env).__name__}")
+                             f"UncertainTheta or UncertainGamma; got {type(env).__name__}")
         if storms.n_storms < 2:
             raise ValueError(f"risk-bo needs at least 2 storms in the ensemble, got {storms.n_storms}")
-        if risk not in RISKS:
-            raise ValueError(f"risk must be one of {', '.join(RISKS)}, got {risk!r}")
-        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0.0 < alpha < 1.0:
-            raise ValueError(f"alpha must be a number in (0, 1), got {alpha!r}")
-        if storm_rule not in STORM_RULES:
-            raise ValueError(f"storm_rule must be one of {', '.join(STORM_RULES)}, got {storm_rule!r}")
-        if transform not in _TRANSFORMS:
-            raise ValueError(f"transform must be one of {', '.join(_TRANSFORMS)}, got {transform!r}")
-        for key, value in (("q", q), ("num_restarts", num_restarts), ("raw_samples", raw_samples),
-                           ("mc_samples", mc_samples)):
-            integer(value, key)
-        super().__init__(_StormPairs(env), budget, seed, **kwargs)
-        self.env, self.d = env, self.objective.d
+        self.risk = choice(risk, "risk", RISKS)
+        self.alpha = number(alpha, "alpha", 0.0, 1.0, closed=False)
+        self.storm_rule = choice(storm_rule, "storm_rule", STORM_RULES)
+        self.transform = choice(transform, "transform", _TRANSFORMS)
+        self.mc_samples = integer(mc_samples, "mc_samples")
+        pairs = StormPairs(env)
+        self.env, self.d = env, pairs.d
+        super().__init__(pairs, budget, seed, n_init=n_init, q=q, num_restarts=num_restarts, raw_samples=raw_samples,
+                         **kwargs)
         self.decision_bounds = self.bounds[:, :self.d]
-        self.risk, self.alpha, self.storm_rule, self.transform = risk, float(alpha), storm_rule, transform
         self.features, self.feature_names = storm_features(storms, features)
         self._custom_features = features is not None and not isinstance(features, (list, tuple))
-        self._n_init_default = n_init is None
-        if n_init is None:
-            n_init = min(self.budget - 1, max(5, 2 * (self.d + 1))) if self.budget > 2 else self.budget
-        self.n_init = integer(n_init, "n_init", 2, self.budget, bounds=f"[2, budget={self.budget}]")
-        self.num_restarts, self.raw_samples, self.mc_samples = int(num_restarts), int(raw_samples), int(mc_samples)
-        self.q = int(q)
         self.n_verify_option = integer(n_verify, "n_verify", 0, self.budget - self.n_init, none=True,
                                        bounds=f"[0, budget - n_init = {self.budget - self.n_init}]")
-        self.model_options = {"input_warping": True, **(model_options or {})}
+        self.model_options = gp_options("risk-bo", model_options)
 
     @property
     def n_storms(self) -> int:
@@ -297,10 +182,9 @@ class RiskAwareBO(Optimizer):
             return min(self.n_verify_option, max(0, budget - self.n_init))
         return min(budget // 10, max(0, budget - self.n_init))
 
-    def _adopt(self, saved: dict) -> None:
-        n_init = saved.get("n_init")
-        if self._n_init_default and isinstance(n_init, int) and 2 <= n_init <= self.budget:
-            self.n_init = n_init
+    def default_n_init(self) -> int:
+        """``min(budget - 1, max(5, 2 (d + 1)))``, the whole budget when it is 1 or 2."""
+        return min(self.budget - 1, max(5, 2 * (self.d + 1))) if self.budget > 2 else self.budget
 
     # --- the model and its predictions ------------------------------------------------------
 
@@ -340,8 +224,7 @@ class RiskAwareBO(Optimizer):
         if free.size == 0:
             free = np.arange(self.n_storms)
         if self.storm_rule == "random":
-            entropy = [self.seed, iteration, 1] + ([k] if k else [])  # k = 0: the stream of q = 1
-            rng = np.random.default_rng(np.random.SeedSequence(entropy))
+            rng = self._rng(iteration, 1, *([k] if k else []))  # k = 0: the stream of q = 1
             return int(rng.integers(self.n_storms)) if free.size == self.n_storms else int(rng.choice(free))
         score = self.storm_scores(model, x, seed)
         return int(free[int(np.argmax(score[free]))])
@@ -360,9 +243,18 @@ class RiskAwareBO(Optimizer):
                 score = weights if self.storm_rule == "random" else weights * score
         return score.numpy()
 
-    def propose(self, X: np.ndarray, y: np.ndarray, iteration: int, q: int = 1) -> tuple[np.ndarray, np.ndarray]:
-        r"""The next ``q`` (decision, storm) pairs given the simulations so far (``n x (d + 1)``,
-        ``n``): ``q x d`` decisions and ``q`` storms."""
+    def propose(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int) -> tuple[np.ndarray, np.ndarray]:
+        r"""The next ``q`` (decision, storm) pairs given the simulations so far.
+
+        Args:
+            X: ``n x (d + 1)`` simulated (decision, storm index) rows.
+            y: ``n`` their performances.
+            q: Pairs to propose.
+            iteration: The iteration (0-based), which seeds the step.
+
+        Returns:
+            ``q x d`` decisions and their ``q`` storms.
+        """
         seed = self._seed(iteration)
         model = self.fit(X, y, seed)
         evaluated = np.unique(X[:, :self.d], axis=0)
@@ -380,7 +272,7 @@ class RiskAwareBO(Optimizer):
             storms.append(self.choose_storm(model, x, seed, iteration, k, taken))
         return X_next, np.array(storms, dtype=np.int64)
 
-    def verify(self, X: np.ndarray, y: np.ndarray, iteration: int, q: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def verify(self, X: np.ndarray, y: np.ndarray, q: int, iteration: int) -> tuple[np.ndarray, np.ndarray]:
         r"""The next ``q`` (decision, storm) pairs of the verification phase: the incumbent
         (the evaluated decision of lowest predicted risk whose tail storms are not all
         simulated) under the storms ``storm_scores`` ranks first among those not simulated at
@@ -402,7 +294,7 @@ class RiskAwareBO(Optimizer):
             if len(storms) == q:
                 break
         if len(storms) < q:  # every tail storm known at every decision: the search takes the rest
-            X_more, more = self.propose(X, y, iteration, q=q - len(storms))
+            X_more, more = self.propose(X, y, q - len(storms), iteration)
             decisions.extend(X_more)
             storms.extend(more.tolist())
         return np.array(decisions).reshape(q, self.d), np.array(storms, dtype=np.int64)
@@ -424,34 +316,32 @@ class RiskAwareBO(Optimizer):
             "rule": f"lowest predicted {self.risk} among {among}", "risk": self.risk, "alpha": self.alpha,
             "predicted": float(risks[k]), "n_decisions": len(evaluated), "storms_simulated": int(counts[k])}
 
-    def initial_design(self) -> np.ndarray:
-        r"""``n_init x (d + 1)``: scrambled Sobol decisions, each with a storm (its last
-        Sobol coordinate, so the storms are spread over the ensemble)."""
-        unit = SobolEngine(self.d + 1, scramble=True, seed=self.seed).draw(self.n_init, dtype=torch.double).numpy()
+    def initial_design(self, n: int | None = None) -> np.ndarray:
+        r"""``n x (d + 1)`` (default ``n = n_init``): scrambled Sobol decisions, each with a storm
+        (its last Sobol coordinate, so the storms are spread over the ensemble)."""
+        n = self.n_init if n is None else n
+        unit = SobolEngine(self.d + 1, scramble=True, seed=self.seed).draw(n, dtype=torch.double).numpy()
         storms = np.minimum(np.floor(unit[:, self.d] * self.n_storms), self.n_storms - 1)
         return np.column_stack([from_unit(unit[:, :self.d], self.decision_bounds), storms])
 
-    def _seed(self, iteration: int) -> int:
-        return int(np.random.SeedSequence([self.seed, iteration]).generate_state(1)[0])
+    # --- the loop's steps (stormbo.optim.bo_base) ---------------------------------------------
 
-    def _optimize(self, evaluations: Evaluations) -> dict:
-        evaluations.evaluate(self.initial_design()[: evaluations.batch(self.n_init)])
-        iteration, seconds = 0, []
-        while evaluations.remaining > 0:
-            t0 = time.perf_counter()
-            end = evaluations.n + evaluations.batch(evaluations.remaining)  # the end of this run's budget, or
-            start = end - self.n_verify(end)                              # of the earlier run it extends
-            verifying = evaluations.n >= start
-            q = evaluations.batch(self.q) if verifying else min(evaluations.batch(self.q), start - evaluations.n)
-            pairs = evaluations.replayed(q)  # a resumed run's batches on disk
-            if pairs is None:
-                step = self.verify if verifying else self.propose
-                X_next, storms = step(evaluations.X, evaluations.y, iteration, q=q)
-                pairs = np.column_stack([X_next, storms.astype(np.float64)])
-                seconds.append(time.perf_counter() - t0)
-            evaluations.evaluate(pairs)
-            iteration += 1
+    def _verification_start(self, evaluations: Evaluations) -> int:
+        """The evaluation from which the run verifies: ``n_verify`` before the end of this
+        run's budget, or of the earlier run it extends."""
+        end = evaluations.n + evaluations.batch(evaluations.remaining)
+        return end - self.n_verify(end)
+
+    def next_batch(self, evaluations: Evaluations) -> int:
+        q, start = evaluations.batch(self.q), self._verification_start(evaluations)
+        return q if evaluations.n >= start else min(q, start - evaluations.n)  # the search stops where it starts
+
+    def next_decisions(self, evaluations: Evaluations, q: int, iteration: int) -> np.ndarray:
+        step = self.verify if evaluations.n >= self._verification_start(evaluations) else self.propose
+        X_next, storms = step(evaluations.X, evaluations.y, q, iteration)
+        return np.column_stack([X_next, storms.astype(np.float64)])
+
+    def recommendation(self, evaluations: Evaluations) -> dict:
         x, risk, rule = self.recommend(evaluations.X, evaluations.y, verified=self.n_verify(self.budget) > 0)
-        return {"recommended_x": x, "risk": risk, "iterations": iteration, "features": self.feature_names,
-                "storm_rule": self.storm_rule,
-                "seconds_per_iteration": float(np.mean(seconds)) if seconds else 0.0, "recommendation": rule}
+        return {"recommended_x": x, "risk": risk, "features": self.feature_names, "storm_rule": self.storm_rule,
+                "recommendation": rule}

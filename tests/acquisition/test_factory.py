@@ -118,3 +118,24 @@ def test_thompson_sampling_is_seeded_and_finds_the_maximum():
     assert (draws - 0.7).abs().median() < 0.1  # in proportion to the chance of being the maximum
     with pytest.raises(ValueError, match="q <= n_candidates"):
         thompson_sampling(model, bounds, q=0)
+
+
+def test_the_noisy_forms_prune_their_baseline_from_the_seed_whatever_ran_before():
+    # a flat, noisy model: which baseline points are ever the best of a posterior sample (those
+    # BoTorch's prune_inferior_points keeps) is a matter of the draws
+    g = torch.Generator().manual_seed(5)
+    train_X = torch.rand(40, 2, generator=g, dtype=torch.double)
+    train_Y = 0.3 * torch.randn(40, 1, generator=g, dtype=torch.double)
+    model = HomoscedasticGP(train_X, train_Y, bounds=torch.tensor([[0.0, 0.0], [1.0, 1.0]]).double()).fit()
+    from botorch.acquisition.utils import prune_inferior_points
+
+    kept, unseeded = [], []
+    with quiet_jitter():  # the joint posterior of 40 close points samples with jitter
+        for state in (1, 2, 3):
+            torch.manual_seed(state)  # what ran before in the process
+            kept.append(make_acquisition("qlognei", model, train_X, train_Y, mc_samples=64, seed=7).X_baseline)
+            # the oracle that the test can fail: BoTorch's pruning itself, unseeded, follows that state
+            torch.manual_seed(state)
+            unseeded.append(prune_inferior_points(model, train_X, num_samples=64))
+    assert all(torch.equal(k, kept[0]) for k in kept)
+    assert not all(u.shape == unseeded[0].shape and torch.equal(u, unseeded[0]) for u in unseeded)

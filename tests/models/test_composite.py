@@ -93,6 +93,17 @@ def test_composite_bo_is_seeded_and_finds_the_known_sums_minimum():
     assert a.history["y"][:5].min() > 2.0 and a.best_y < 1.1  # the minimum is 1.0
 
 
+def test_composite_qlognei_is_the_same_run_whatever_ran_before_in_the_process():
+    # its pruning of the baseline draws samples; unseeded (BoTorch's default) they followed torch's
+    # global generator, and a run differed from the same run made after another
+    runs = []
+    for state in (0, 1):
+        torch.manual_seed(state)
+        torch.rand(state + 1)
+        runs.append(BayesianOptimization(Parts(), budget=12, seed=7, q=2, acquisition="qlognei", **FAST).run())
+    assert same_history(*(r.history for r in runs))
+
+
 def test_composite_bo_on_theta_resumes_bit_for_bit(tmp_path):
     with Theta(max_workers=0) as theta:
         full = BayesianOptimization(theta, budget=8, seed=1, composite=True, out=tmp_path / "full", **FAST).run()
