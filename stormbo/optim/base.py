@@ -2,7 +2,7 @@ r"""One interface for all optimizers: ``Optimizer(objective, budget, seed, ...).
 
 Every optimizer (:class:`~stormbo.optim.bo.BayesianOptimization`,
 :class:`~stormbo.optim.ga.GeneticAlgorithm`, :class:`~stormbo.optim.random_search.RandomSearch`,
-:class:`~stormbo.optim.optuna_samplers.TPE`, the peers) subclasses :class:`Optimizer`: it
+:class:`~stormbo.optim.peers.optuna.TPE`, the peers) subclasses :class:`Optimizer`: it
 proposes decisions in ``_optimize`` and hands them to the one evaluation path,
 :class:`~stormbo.optim.evaluations.Evaluations` (bounds, budget, persistence, replay on resume).
 What the objective must offer is :mod:`stormbo.optim.objective`.

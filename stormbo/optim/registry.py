@@ -37,15 +37,15 @@ OPTIMIZERS: dict[str, Factory] = {
     "ga": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="real"),
     "ga-paper": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="paper"),
     "random": LazyFactory("stormbo.optim.random_search", "RandomSearch"),
-    "tpe": LazyFactory("stormbo.optim.optuna_samplers", "TPE"),
+    "tpe": LazyFactory("stormbo.optim.peers.optuna", "TPE"),
     # risk-aware BO over a storm ensemble (an env with env.storms: uncertain-theta, uncertain-gamma)
     "risk-bo": LazyFactory("stormbo.optim.risk_bo", "RiskAwareBO"),
     # the peers (the `peers` extra): Optuna's GP sampler and CMA-ES, Ax, HEBO, SMAC3
-    "optuna-gp": LazyFactory("stormbo.optim.optuna_samplers", "OptunaGP"),
-    "cmaes": LazyFactory("stormbo.optim.optuna_samplers", "CMAES"),
-    "ax": LazyFactory("stormbo.optim.ax_peer", "Ax"),
-    "hebo": LazyFactory("stormbo.optim.hebo_peer", "HEBO"),
-    "smac": LazyFactory("stormbo.optim.smac_peer", "SMAC"),
+    "optuna-gp": LazyFactory("stormbo.optim.peers.optuna", "OptunaGP"),
+    "cmaes": LazyFactory("stormbo.optim.peers.optuna", "CMAES"),
+    "ax": LazyFactory("stormbo.optim.peers.ax", "Ax"),
+    "hebo": LazyFactory("stormbo.optim.peers.hebo", "HEBO"),
+    "smac": LazyFactory("stormbo.optim.peers.smac", "SMAC"),
 }
 
 

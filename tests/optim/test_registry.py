@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from stormbo.optim import OPTIMIZERS, BayesianOptimization, GeneticAlgorithm, RandomSearch, make_optimizer
-from stormbo.optim.optuna_samplers import TPE
+from stormbo.optim.peers.optuna import TPE
 
 EXPECTED = {"bo": BayesianOptimization, "ga": GeneticAlgorithm, "ga-paper": GeneticAlgorithm, "random": RandomSearch,
             "tpe": TPE}
@@ -75,7 +75,7 @@ for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermB
 def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr():
     # Python salts the hash of strings per process (PYTHONHASHSEED): an optimizer that
     # iterates over a set of strings, or of objects hashed by their repr, gives a different
-    # history in every process. SMAC 2.4.1 did (stormbo.optim.smac_peer); so did nothing else.
+    # history in every process. SMAC 2.4.1 did (stormbo.optim.peers.smac); so did nothing else.
     names = sorted(set(OPTIMIZERS) - ENSEMBLE_ONLY - {"ga-paper"})  # ga-paper: unit bounds only
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
     procs = [subprocess.Popen([sys.executable, "-c", RUN_EVERY_OPTIMIZER, *names],

@@ -21,54 +21,68 @@ from __future__ import annotations
 import functools
 from contextlib import contextmanager
 from importlib.metadata import version
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
-from stormbo.optim.base import Objective, Optimizer
 from stormbo.optim.evaluations import Evaluations
+from stormbo.optim.peers.base import Peer
+
+__all__ = ["HEBO", "seeded"]
 
 
-class HEBO(Optimizer):
+class HEBO(Peer):
     r"""HEBO with its defaults (a GPyTorch GP, Matérn kernel with ARD, on a Box-Cox or
     Yeo-Johnson transformed output; the MACE acquisition ensemble of EI, PI and UCB optimized
-    by NSGA-II; ``d + 1`` Sobol decisions first),
-    one decision at a time, on the unit cube mapped onto the bounds.
+    by NSGA-II; ``d + 1`` Sobol decisions first), one decision at a time, on the unit cube
+    mapped onto the bounds.
 
     Args:
         objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``).
         budget: Number of evaluations.
         seed: Seed of HEBO's Sobol design and of every draw it makes.
-        **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
+        **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`~stormbo.optim.Optimizer`.
     """
 
     name = "hebo"
+    package, module = "HEBO", "hebo"
+    install = 'make setup, or pip install -e ".[peers]" && pip install --no-deps hebo==0.3.6'
     accepts_initial_X = True  # observed before its first suggestion
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs):
-        _import_hebo()
-        super().__init__(objective, budget, seed, **kwargs)
+    @classmethod
+    def require(cls) -> None:
+        try:
+            _import_hebo()
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError(f"the {cls.name} peer needs HEBO ({exc}): {cls.install}") from None
 
-    def _optimize(self, evaluations: Evaluations) -> dict:
+    @contextmanager
+    def session(self, evaluations: Evaluations) -> Iterator[Any]:
         from hebo.design_space.design_space import DesignSpace
 
-        names = [f"x_{j}" for j in range(self.dim)]
+        names = [name for name, _, _ in self.space()]
         space = DesignSpace().parse([{"name": name, "type": "num", "lb": 0.0, "ub": 1.0} for name in names])
         optimizer = _import_hebo()(space, scramble_seed=self.seed)
-        lower, upper = self.bounds
         if evaluations.n:  # initial_X: observed before HEBO's first suggestion
             import pandas as pd
 
+            lower, upper = self.bounds
             unit = (evaluations.X - lower) / (upper - lower)
             optimizer.observe(pd.DataFrame(unit, columns=names), evaluations.y.reshape(-1, 1))
-        while evaluations.remaining > 0:
-            with seeded(int(np.random.SeedSequence([self.seed, evaluations.n]).generate_state(1)[0])):
-                suggestion = optimizer.suggest(n_suggestions=1)
-            unit = suggestion[names].to_numpy(dtype=np.float64)
-            x = np.clip(lower + unit * (upper - lower), lower, upper)  # the affine map's rounding only
-            y = evaluations.evaluate(x)
-            optimizer.observe(suggestion, y.reshape(-1, 1))
-        return {"package": "HEBO", "version": version("HEBO"), "pymoo": version("pymoo")}
+        yield optimizer
+
+    def ask(self, optimizer: Any, evaluations: Evaluations) -> tuple[Any, np.ndarray]:
+        with seeded(self._seed(evaluations.n)):
+            suggestion = optimizer.suggest(n_suggestions=1)
+        lower, upper = self.bounds
+        unit = suggestion[[f"x_{j}" for j in range(self.dim)]].to_numpy(dtype=np.float64)
+        return suggestion, np.clip(lower + unit * (upper - lower), lower, upper)  # the affine map's rounding only
+
+    def tell(self, optimizer: Any, suggestion: Any, y: float) -> None:
+        optimizer.observe(suggestion, np.array([[y]], dtype=np.float64))
+
+    def info(self, optimizer: Any) -> dict:
+        return {"pymoo": version("pymoo")}
 
 
 @contextmanager
@@ -94,16 +108,13 @@ def seeded(seed: int) -> Iterator[None]:
 
 
 @functools.cache
-def _import_hebo():
+def _import_hebo() -> type:
     """HEBO's optimizer class, imported without its import-time ``torch.set_num_threads(1)``
     leaking into the process."""
-    try:
-        import torch
+    import torch
 
-        threads = torch.get_num_threads()
-        from hebo.optimizers.hebo import HEBO as _HEBO
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(f'the hebo peer needs HEBO ({exc}): make setup, or pip install -e ".[peers]" '
-                          '&& pip install --no-deps hebo==0.3.6') from None
+    threads = torch.get_num_threads()
+    from hebo.optimizers.hebo import HEBO as _HEBO
+
     torch.set_num_threads(threads)
     return _HEBO

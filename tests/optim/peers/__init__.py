@@ -1,5 +1,5 @@
-"""What every peer optimizer must do, checked the same way for each (tests/optim/test_*_peer.py,
-test_optuna_samplers.py)."""
+"""What every peer optimizer must do (:func:`check_peer`), checked the same way for each
+(tests/optim/peers/test_*.py), on a cheap objective (:class:`Bowl`)."""
 
 from importlib.metadata import version
 

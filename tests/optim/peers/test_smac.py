@@ -4,7 +4,7 @@ import pytest
 from ConfigSpace import ConfigurationSpace, Float
 from smac import BlackBoxFacade, Scenario
 
-from stormbo.optim.smac_peer import SMAC, default_n_init
+from stormbo.optim.peers.smac import SMAC, default_n_init
 from tests.optim.peers import Bowl, check_peer
 
 

@@ -17,7 +17,7 @@ def test_ax_peer(tmp_path):
 def test_ax_import_prints_nothing():
     """Ax logs "Ax SQL storage initialized ..." at INFO when first imported; a user running
     the ax peer (e.g. a Dask worker's first task) must not see it."""
-    code = "from stormbo.optim.ax_peer import _import_ax_quietly; _import_ax_quietly(); import logging; print(logging.root.manager.disable)"
+    code = "from stormbo.optim.peers.ax import Ax; Ax.require(); import logging; print(logging.root.manager.disable)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stderr == ""
     assert done.stdout.strip() == "0"  # logging is enabled again after the import

@@ -1,6 +1,6 @@
 import pytest
 
-from stormbo.optim.optuna_samplers import CMAES, TPE, OptunaGP
+from stormbo.optim.peers.optuna import CMAES, TPE, OptunaGP
 from tests.optim.peers import Bowl, check_peer
 
 
