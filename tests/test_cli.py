@@ -129,7 +129,7 @@ def test_n_init_is_for_bo_only(tmp_path, capsys):
     assert "--n-init applies to --optimizer bo only" in capsys.readouterr().err
     assert not (tmp_path / "ga").exists()  # refused before any simulation
     assert main(["optimize", "theta", "--optimizer", "nope", "--out", str(tmp_path / "nope")]) == 2
-    assert "unknown optimizer 'nope'" in capsys.readouterr().err
+    assert "optimizer must be one of bo, ga" in capsys.readouterr().err
     assert not (tmp_path / "nope").exists()
     out = tmp_path / "bo"
     assert main(["optimize", "theta", "--n-init", "2", "--budget", "4", "--out", str(out)]) == 0

@@ -16,6 +16,7 @@ from botorch.sampling import SobolQMCNormalSampler
 from botorch.utils.sampling import manual_seed
 
 from stormbo.models.composite import TermModel, bilog
+from stormbo.validation import choice
 
 __all__ = ["COMPOSITE_ACQUISITIONS", "composite_acquisition"]
 
@@ -41,8 +42,7 @@ def composite_acquisition(terms: TermModel, name: str, X: np.ndarray, y: np.ndar
     Returns:
         The acquisition function (higher is better).
     """
-    if name not in COMPOSITE_ACQUISITIONS:
-        raise ValueError(f"composite BO takes the acquisitions {', '.join(COMPOSITE_ACQUISITIONS)}, got {name!r}")
+    choice(name, "composite BO's acquisition", COMPOSITE_ACQUISITIONS)
     sampler = SobolQMCNormalSampler(sample_shape=torch.Size([mc_samples]), seed=seed)
     if name == "qlognei":
         with manual_seed(seed):  # the pruning of the baseline draws its own samples (BoTorch: unseeded)

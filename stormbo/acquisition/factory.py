@@ -40,6 +40,8 @@ from botorch.sampling import SobolQMCNormalSampler
 from botorch.utils.sampling import manual_seed
 from torch import Tensor
 
+from stormbo.validation import choice
+
 logger = logging.getLogger(__name__)
 
 ACQUISITIONS = {
@@ -89,9 +91,7 @@ def make_acquisition(
     Returns:
         The acquisition function.
     """
-    key = name.lower()
-    if key not in ACQUISITIONS:
-        raise ValueError(f"unknown acquisition {name!r}; one of {', '.join(ACQUISITIONS)}")
+    key = choice(name.lower(), "acquisition", ACQUISITIONS)
     cls, kind = ACQUISITIONS[key]
     if kind == "analytic" and q != 1:
         raise ValueError(f"{key} is analytic (q = 1 only); use q{key} for batches of q = {q}")

@@ -26,6 +26,8 @@ from botorch.acquisition.risk_measures import RiskMeasureMCObjective
 from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 
+from stormbo.validation import choice
+
 __all__ = ["RISKS", "RiskMeasure", "empirical_risk", "quiet_jitter", "risk_weights", "transform",
            "untransform"]
 
@@ -50,6 +52,7 @@ def risk_weights(losses: Tensor, risk: str, alpha: float) -> Tensor:
     Returns:
         ``... x n_w`` tensor of weights (summing to 1), without gradient.
     """
+    choice(risk, "risk", RISKS)
     n = losses.shape[-1]
     by_rank = torch.zeros(n, dtype=losses.dtype, device=losses.device)  # rank 0 = the worst
     if risk == "mean":
@@ -58,15 +61,13 @@ def risk_weights(losses: Tensor, risk: str, alpha: float) -> Tensor:
         by_rank[0] = 1.0
     elif risk == "var":
         by_rank[n - math.ceil(n * alpha - 1e-9)] = 1.0
-    elif risk == "cvar":
+    else:  # cvar
         mass = n * (1.0 - alpha)  # in units of one storm
         full = min(math.floor(mass + 1e-9), n)
         by_rank[:full] = 1.0 / mass
         rest = mass - full
         if full < n and rest > 1e-9:
             by_rank[full] = rest / mass
-    else:
-        raise ValueError(f"risk must be one of {', '.join(RISKS)}, got {risk!r}")
     order = torch.argsort(losses.detach(), dim=-1, descending=True, stable=True)
     return torch.zeros_like(losses).scatter(-1, order, by_rank.expand_as(losses).clone())
 

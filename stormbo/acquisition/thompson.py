@@ -26,6 +26,8 @@ from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 from torch.quasirandom import SobolEngine
 
+from stormbo.validation import integer
+
 __all__ = ["thompson_sampling"]
 
 logger = logging.getLogger(__name__)
@@ -62,8 +64,8 @@ def thompson_sampling(
     d = bounds.shape[-1]
     if n_candidates is None:
         n_candidates = min(5000, max(1000, 200 * d))
-    if not isinstance(q, int) or q < 1 or n_candidates < q:
-        raise ValueError(f"need 1 <= q <= n_candidates, got q={q!r}, n_candidates={n_candidates!r}")
+    n_candidates = integer(n_candidates, "n_candidates")
+    q = integer(q, "q", 1, n_candidates, bounds=f"[1, n_candidates={n_candidates}]")
     unit = SobolEngine(d, scramble=True, seed=seed).draw(n_candidates, dtype=torch.double)
     # inside the bounds by construction (the affine map can only round past them by an ulp)
     X_cand = torch.clamp(bounds[0] + (bounds[1] - bounds[0]) * unit, min=bounds[0], max=bounds[1])

@@ -27,6 +27,7 @@ from stormbo.models.utils import (
     validate_test_X,
     validate_train_data,
 )
+from stormbo.validation import integer, number
 
 __all__ = ["MostLikelyHeteroscedasticGP", "log_variance_bias"]
 
@@ -176,12 +177,8 @@ class MostLikelyHeteroscedasticGP(SquaredExponentialGP):
         seed: int = 0,
     ) -> None:
         train_X, train_Y, bounds = validate_train_data(train_X, train_Y, bounds)
-        if int(n_samples) < 1:
-            raise ValueError(f"n_samples must be at least 1, got {n_samples}.")
-        if int(max_iter) < 1:
-            raise ValueError(f"max_iter must be at least 1, got {max_iter}.")
-        if not tol > 0:
-            raise ValueError(f"tol must be positive, got {tol}.")
+        n_samples, max_iter = integer(n_samples, "n_samples"), integer(max_iter, "max_iter")
+        tol = number(tol, "tol", 0.0, closed=False)
         # Placeholder noise (10% of Var(Y)) until ``fit`` replaces it by R.
         y_var = train_Y.var()
         if y_var < 1e-16:  # constant Y: Standardize leaves it unscaled

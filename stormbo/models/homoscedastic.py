@@ -24,6 +24,7 @@ from stormbo.models.utils import (
     fit_mll_with_jitter,
     validate_test_X,
 )
+from stormbo.validation import choice
 
 __all__ = ["HomoscedasticGP"]
 
@@ -79,8 +80,7 @@ class HomoscedasticGP(SquaredExponentialGP):
         priors: str | None = None,
         seed: int = 0,
     ) -> None:
-        if priors not in PRIORS:
-            raise ValueError(f"priors must be one of {list(PRIORS)}, got {priors!r}")
+        choice(priors, "priors", PRIORS)
         if priors == "dim-scaled":
             likelihood = get_gaussian_likelihood_with_lognormal_prior()
         else:

@@ -37,6 +37,8 @@ from linear_operator.utils.errors import NotPSDError
 from linear_operator.utils.warnings import NumericalWarning
 from torch import Tensor
 
+from stormbo.validation import choice
+
 __all__ = [
     "JITTER_SCHEDULE",
     "MIN_LENGTHSCALE",
@@ -159,8 +161,7 @@ def make_covar_module(d: int, ard: bool, priors: str | None = None) -> Kernel:
     plateau with a narrow valley and repeated decisions, pure maximum likelihood otherwise
     drives a lengthscale to ~1e-28 and the model to a constant.
     """
-    if priors not in PRIORS:
-        raise ValueError(f"priors must be one of {list(PRIORS)}, got {priors!r}")
+    choice(priors, "priors", PRIORS)
     if priors == "dim-scaled":
         return get_covar_module_with_dim_scaled_prior(ard_num_dims=d if ard else 1)
     base = RBFKernel(

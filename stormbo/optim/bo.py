@@ -193,8 +193,7 @@ class BayesianOptimization(BOBase):
         self.transform = choice(transform, "transform", TRANSFORMS)
         q = self.q
         acquisition = (acquisition or default_acquisition(q)).lower()
-        if acquisition not in ACQUISITIONS and acquisition != "ts":
-            raise ValueError(f"unknown acquisition {acquisition!r}; one of {', '.join(ACQUISITIONS)}, ts")
+        choice(acquisition, "acquisition", (*ACQUISITIONS, "ts"))
         if q > 1 and acquisition != "ts" and ACQUISITIONS[acquisition][1] == "analytic":
             raise ValueError(f"{acquisition} is analytic (q = 1 only); use q{acquisition} for q = {q}")
         self.acquisition = acquisition

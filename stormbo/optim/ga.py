@@ -52,6 +52,7 @@ from deap import algorithms, base, tools
 
 from stormbo.optim.base import Objective, Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations
+from stormbo.validation import choice, integer
 
 
 class _Fitness(base.Fitness):
@@ -110,8 +111,7 @@ class GeneticAlgorithm(Optimizer):
     accepts_initial_X = True  # the warm start takes the first places of the initial population
 
     def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", **params: Any):
-        if preset not in PRESETS:
-            raise ValueError(f"preset must be one of {list(PRESETS)}, got {preset!r}")
+        choice(preset, "preset", PRESETS)
         run_kwargs = {k: params.pop(k) for k in ("out", "resume", "progress", "initial_X") if k in params}
         super().__init__(objective, budget, seed, **run_kwargs)
         unknown = set(params) - set(PRESETS[preset])
@@ -130,8 +130,7 @@ class GeneticAlgorithm(Optimizer):
             p["mutpb"] = 0.5 if small else 0.2
         if p["indpb"] is None:
             p["indpb"] = 1.0 / self.dim
-        if p["population"] < 2:
-            raise ValueError(f"population must be at least 2, got {p['population']}")
+        p["population"] = integer(p["population"], "population", 2)
         self.params = p
 
     def config(self) -> dict:

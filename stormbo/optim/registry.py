@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from stormbo.optim.base import Optimizer
+from stormbo.validation import choice
 
 
 class LazyFactory:
@@ -63,6 +64,4 @@ def make_optimizer(name: str, objective: Any, budget: int, seed: int, **options:
     Returns:
         The optimizer, not yet run.
     """
-    if name not in OPTIMIZERS:
-        raise ValueError(f"unknown optimizer {name!r}; one of {', '.join(OPTIMIZERS)}")
-    return OPTIMIZERS[name](objective, budget, seed, **options)
+    return OPTIMIZERS[choice(name, "optimizer", OPTIMIZERS)](objective, budget, seed, **options)

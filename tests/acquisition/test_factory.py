@@ -58,7 +58,7 @@ def test_noisy_batch_acquisition_on_the_heteroscedastic_model(data):
 
 def test_bad_names_and_batch_sizes(data):
     model, train_X, train_Y, _ = data
-    with pytest.raises(ValueError, match="unknown acquisition 'ucb'"):
+    with pytest.raises(ValueError, match="acquisition must be one of .*, got 'ucb'"):
         make_acquisition("ucb", model, train_X, train_Y)
     with pytest.raises(ValueError, match="logei is analytic .* use qlogei"):
         make_acquisition("LogEI", model, train_X, train_Y, q=2)
@@ -116,8 +116,10 @@ def test_thompson_sampling_is_seeded_and_finds_the_maximum():
     assert len(set(a.reshape(-1).tolist())) == 4  # without replacement
     draws = torch.cat([thompson_sampling(model, bounds, q=1, seed=s) for s in range(20)])
     assert (draws - 0.7).abs().median() < 0.1  # in proportion to the chance of being the maximum
-    with pytest.raises(ValueError, match="q <= n_candidates"):
+    with pytest.raises(ValueError, match=r"q must be an integer in \[1, n_candidates=1000\], got 0"):
         thompson_sampling(model, bounds, q=0)
+    with pytest.raises(ValueError, match=r"q must be an integer in \[1, n_candidates=3\], got 4"):
+        thompson_sampling(model, bounds, q=4, n_candidates=3)
 
 
 def test_the_noisy_forms_prune_their_baseline_from_the_seed_whatever_ran_before():

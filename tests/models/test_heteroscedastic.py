@@ -257,9 +257,9 @@ def test_same_seed_same_model_different_seed_differs():
         ({"train_Y": torch.rand(4, 1)}, "train_X has 3 rows but train_Y has 4"),
         ({"train_X": torch.rand(1, 2), "train_Y": torch.rand(1, 1)}, "At least 2"),
         ({"train_X": torch.rand(3, 2, 1)}, "train_X must be a 2-D n x d"),
-        ({"n_samples": 0}, "n_samples must be at least 1"),
-        ({"max_iter": 0}, "max_iter must be at least 1"),
-        ({"tol": 0.0}, "tol must be positive"),
+        ({"n_samples": 0}, "n_samples must be a positive integer, got 0"),
+        ({"max_iter": 0}, "max_iter must be a positive integer, got 0"),
+        ({"tol": 0.0}, "tol must be a number > 0, got 0.0"),
     ],
 )
 def test_bad_input_raises_value_error(kwargs, match):

@@ -119,7 +119,7 @@ def test_a_budget_of_three_runs_with_the_defaults(branin):
     ({"n_init": 40}, r"n_init \(the initial Sobol design\) must be an integer in \[2, budget=30\], got 40"),
     ({"n_init": 1}, r"n_init .* got 1"),
     ({"n_init": 2.0}, r"n_init .* got 2.0"),
-    ({"acquisition": "ucb"}, "unknown acquisition 'ucb'"),
+    ({"acquisition": "ucb"}, "acquisition must be one of .*, ts, got 'ucb'"),
     ({"acquisition": "logei", "q": 2}, "logei is analytic"),
     ({"mc_samples": 0}, "mc_samples must be a positive integer or None, got 0"),
     ({"mc_samples": 64.0}, "mc_samples must be a positive integer or None, got 64.0"),

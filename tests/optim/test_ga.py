@@ -72,7 +72,7 @@ def test_ga_on_an_env_in_batches():
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"preset": "fast"}, "preset must be one of"),
-    ({"population": 1}, "population must be at least 2"),
+    ({"population": 1}, "population must be an integer >= 2, got 1"),
     ({"eta": 3}, r"unknown parameters for preset 'real': \['eta'\]"),
 ])
 def test_bad_arguments(branin, kwargs, message):

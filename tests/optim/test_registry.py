@@ -43,7 +43,7 @@ def test_options_reach_the_optimizer(branin):
 
 
 def test_unknown_name_lists_the_known_ones(branin):
-    with pytest.raises(ValueError, match="unknown optimizer 'hill-climbing-xyz'") as error:
+    with pytest.raises(ValueError, match="optimizer must be one of .*, got 'hill-climbing-xyz'") as error:
         make_optimizer("hill-climbing-xyz", branin, 10, 0)
     assert all(name in str(error.value) for name in OPTIMIZERS)
 
