@@ -20,9 +20,10 @@ from botorch.utils.sampling import manual_seed
 from torch import Tensor
 
 from stormbo.models.homoscedastic import HomoscedasticGP
+from stormbo.models.base import SquaredExponentialGP
 from stormbo.models.utils import (
     MIN_NOISE,
-    SquaredExponentialGP,
+    copy_hyperparameters,
     fit_mll_with_jitter,
     validate_test_X,
     validate_train_data,
@@ -59,15 +60,6 @@ def log_variance_bias(rho: Tensor) -> Tensor:
     rho = rho.clamp(0.0, 1.0).unsqueeze(-1)
     a2 = _normal_nodes().to(rho) ** 2
     return torch.log((1.0 - rho) * a2 + rho).mean(dim=-1)
-
-
-def _copy_hyperparameters(source: torch.nn.Module, target: torch.nn.Module) -> None:
-    """Copy the values of the parameters that ``source`` and ``target`` share by name."""
-    src = dict(source.named_parameters())
-    with torch.no_grad():
-        for name, param in target.named_parameters():
-            if name in src and src[name].shape == param.shape:
-                param.copy_(src[name])
 
 
 class MostLikelyHeteroscedasticGP(SquaredExponentialGP):
@@ -253,7 +245,7 @@ class MostLikelyHeteroscedasticGP(SquaredExponentialGP):
             X, self._train_Y, bounds=self.bounds, ard=self.ard,
             input_warping=self.input_warping, seed=self.seed,
         ).fit()
-        _copy_hyperparameters(gp1, self)
+        copy_hyperparameters(gp1, self)
         current: SingleTaskGP = gp1
         log_r_old = gp1.noise_variance(X).log()
         gp2_old: HomoscedasticGP | None = None
@@ -266,7 +258,7 @@ class MostLikelyHeteroscedasticGP(SquaredExponentialGP):
                 input_warping=self.input_warping, seed=self.seed,
             )
             if gp2_old is not None:
-                _copy_hyperparameters(gp2_old, gp2)
+                copy_hyperparameters(gp2_old, gp2)
             gp2.fit()
             for p in gp2.parameters():
                 p.requires_grad_(False)

@@ -17,10 +17,10 @@ from gpytorch.constraints import GreaterThan
 from gpytorch.likelihoods import GaussianLikelihood
 from torch import Tensor
 
+from stormbo.models.base import SquaredExponentialGP
 from stormbo.models.utils import (
     MIN_NOISE,
     PRIORS,
-    SquaredExponentialGP,
     fit_mll_with_jitter,
     validate_test_X,
 )

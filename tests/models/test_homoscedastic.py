@@ -1,7 +1,6 @@
 """Tests of stormbo.models.homoscedastic: the paper's surrogate (Section 3.1)."""
 
 import math
-import warnings
 
 import pytest
 import torch

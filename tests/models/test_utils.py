@@ -1,4 +1,4 @@
-"""Tests of stormbo.models.utils: data checks, kernel, transforms, jitter, the shared base."""
+"""Tests of stormbo.models.utils: data checks, kernel, transforms, jitter, the fit, threads."""
 
 import math
 import warnings
@@ -6,16 +6,13 @@ import warnings
 import pytest
 import torch
 from botorch.models.transforms.input import Normalize, Warp
-from gpytorch.distributions import MultivariateNormal
 from gpytorch.kernels import RBFKernel, ScaleKernel
-from linear_operator.operators import DenseLinearOperator
 from linear_operator.settings import cholesky_jitter
 
 from stormbo.models import HomoscedasticGP, ModelFitError
 from stormbo.models.utils import (
     torch_threads,
     MIN_LENGTHSCALE,
-    JitteredPosterior,
     fit_mll_with_jitter,
     jitter_context,
     make_covar_module,
@@ -121,22 +118,6 @@ def test_jitter_context_sets_and_restores():
         assert cholesky_jitter.value(torch.double) == default
 
 
-def test_jittered_posterior_samples_with_its_jitter():
-    # A singular covariance: its Cholesky fails without jitter, so the draw depends on
-    # the jitter; the oracle is the factor of (S + jitter I) computed here.
-    default = cholesky_jitter.value(torch.double)
-    S = torch.tensor([[1.0, 1.0], [1.0, 1.0]], dtype=torch.double)
-    z = torch.tensor([[0.3, -1.2]], dtype=torch.double)  # 1 x 2 base samples
-    for jitter in (1e-4, 1e-2):
-        mvn = MultivariateNormal(torch.zeros(2, dtype=torch.double), DenseLinearOperator(S))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # GPyTorch's NumericalWarning of the jitter
-            draw = JitteredPosterior(mvn, jitter).rsample_from_base_samples(torch.Size([1]), z)
-        L = torch.linalg.cholesky(S + jitter * torch.eye(2, dtype=torch.double))
-        assert torch.allclose(draw.reshape(2), L @ z.reshape(2), atol=1e-7)
-    assert cholesky_jitter.value(torch.double) == default  # nothing left changed
-
-
 def test_non_positive_definite_fit_fails_clearly():
     class IndefiniteRBF(RBFKernel):
         """RBF minus 10 on the diagonal: an indefinite covariance matrix."""
@@ -157,16 +138,6 @@ def test_non_positive_definite_fit_fails_clearly():
             fit_mll_with_jitter(gp, "HomoscedasticGP")
     # The failed attempts are summarized by the error, not spilled as warnings.
     assert [str(w.message) for w in caught] == []
-
-
-def test_posterior_carries_the_fit_jitter_to_its_draws():
-    X, Y = _data(n=30, d=1, seed=1)
-    gp = HomoscedasticGP(X, Y).fit()
-    assert gp.fit_jitter_ is None  # GPyTorch's default sufficed
-    assert gp.posterior(X[:3]).jitter is None
-    gp.fit_jitter_ = 1e-4  # as after a fit that needed it
-    post = gp.posterior(X[:3])
-    assert isinstance(post, JitteredPosterior) and post.jitter == 1e-4
 
 
 def test_torch_threads_sets_them_inside_and_restores_the_callers_after_an_error_too():
