@@ -5,10 +5,16 @@ the work is the library's.
     stormbo simulate gamma|PROBLEM.toml --actions 0.34,1,0.21,0.2 [--plot out.png]
     stormbo simulate epsilon --policy equal-filling --params 0.5,...  [--plot out.png]
     stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
-        [--n-init N] [--[no-]composite] [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule]
+        [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule] [OPTIONS OF THE OPTIMIZER]
     stormbo optimize uncertain-theta --optimizer risk-bo [--risk cvar] [--alpha 0.9] [--n-verify K] --out DIR
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
-        [--workers K | --scheduler ADDR] --out DIR
+        [--workers K | --scheduler ADDR] --out DIR [OPTIONS OF THE OPTIMIZERS]
+
+The options of an optimizer are the keywords of its class (``--n-init`` for ``n_init``,
+``--[no-]composite`` for a bool; :func:`stormbo.optim.options.optimizer_options`), listed by
+``stormbo optimize --optimizer NAME --help``. The command line parses in two stages: its own
+arguments first (a bad ``--budget`` or ``--seed`` is refused before torch is imported), then
+the options of the optimizers named, whose classes it imports.
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
                [--risk-budget 100] [--alpha 0.9]
 """
@@ -20,8 +26,9 @@ import re
 import sys
 import textwrap
 import warnings
-
 import numpy as np
+
+from stormbo.validation import choice, integer
 
 #: Third-party warnings the command line hides, ``(start of the message, category)``:
 #: torch's deprecation of ``torch.jit.script``, raised when gpytorch is imported (a
@@ -57,8 +64,14 @@ def one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
-def parser() -> argparse.ArgumentParser:
-    """The argument parser of ``stormbo``."""
+def parser(options: dict[str, list] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``stormbo``.
+
+    Args:
+        options: ``{optimizer name: its options}`` (:func:`stormbo.optim.options.optimizer_options`)
+            of the optimizers named on the command line, added to ``optimize`` and ``compare``
+            (the second stage of parsing); None: none (the first stage).
+    """
     parser = argparse.ArgumentParser(prog="stormbo", description="Stormwater control by Bayesian optimization.")
     commands = parser.add_subparsers(dest="command", required=True)
 
@@ -71,28 +84,19 @@ def parser() -> argparse.ArgumentParser:
     simulate.add_argument("--params", help="with --policy: its comma-separated parameters in [0, 1]")
     simulate.add_argument("--plot", metavar="PNG", help="write depths and flows, controlled vs uncontrolled")
 
-    optimize = commands.add_parser("optimize", help="search a scenario's best decision")
+    optimize = commands.add_parser("optimize", help="search a scenario's best decision",
+                                   epilog="the options of the optimizer: stormbo optimize --optimizer NAME --help")
     optimize.add_argument("scenario", help=PROBLEM_HELP)
     optimize.add_argument("--optimizer", default="bo",
                           help="a name of stormbo.optim.OPTIMIZERS, e.g. bo (default), ga, ga-paper, random, tpe")
     optimize.add_argument("--budget", type=int, default=30, help="number of simulations (default 30)")
     optimize.add_argument("--seed", type=int, default=0)
-    optimize.add_argument("--n-init", type=int, default=None,
-                          help="bo only: initial design points (default: bo's, fitted to the budget)")
-    optimize.add_argument("--composite", action=argparse.BooleanOptionalAction, default=None,
-                          help="bo only: grey-box BO, one GP per term of the objective and the acquisition of "
-                               "their known sum (default: wherever the objective has terms; docs/bo_ab.md); "
-                               "--no-composite: one GP of the performance")
-    optimize.add_argument("--risk", choices=["cvar", "var", "mean", "worst"], default=None,
-                          help="risk-bo only: the risk measure over the storm ensemble (default cvar)")
-    optimize.add_argument("--alpha", type=float, default=None, help="risk-bo only: the risk level in (0, 1) (default 0.9)")
-    optimize.add_argument("--n-verify", type=int, default=None, dest="n_verify",
-                          help="risk-bo only: the last simulations that verify the incumbent (default budget // 10)")
     optimize.add_argument("--out", required=True, help="directory for history.csv, result.json, convergence.png")
     optimize.add_argument("--resume", action="store_true",
                           help="continue the run found in --out (also to a larger --budget)")
     optimize.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
     optimize.add_argument("--policy", default=None, help=POLICY_HELP)
+    _add_options(optimize, options)
 
     comp = commands.add_parser("compare", help="many seeds x many optimizers on Dask, with tables and plots")
     comp.add_argument("scenario", help=PROBLEM_HELP)
@@ -103,6 +107,8 @@ def parser() -> argparse.ArgumentParser:
     where.add_argument("--workers", type=int, default=None, help="processes of the embedded Dask cluster")
     where.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, tcp://HOST:PORT")
     comp.add_argument("--out", required=True, help="directory for the runs and the tables")
+    comp.epilog = "the options of the optimizers: stormbo compare --optimizers NAME,... --help"
+    _add_options(comp, options)
 
     uq = commands.add_parser("uq", help="uncertainty quantification under a storm ensemble (paper Fig. 6)")
     uq.add_argument("--out", required=True, help="directory for empirical.csv, metrics.csv, fig6.png, ...")
@@ -120,13 +126,71 @@ def parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _parse(argv: list[str]) -> argparse.Namespace:
+    """The arguments of ``stormbo ARGV``, in two stages for ``optimize`` and ``compare``: the
+    command's own (a bad ``--budget``, ``--seed``, ``--seeds`` or optimizer name is refused
+    here, before torch is imported), then the options of the optimizers named
+    (``args.options``: ``{optimizer: {keyword: value}}``, what the command line gave)."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command not in ("optimize", "compare"):
+        return parser().parse_args(argv)
+    from stormbo.optim.options import optimizer_options  # stormbo.optim: no torch
+    from stormbo.optim.registry import OPTIMIZERS
+
+    if "-h" in argv or "--help" in argv:  # the help lists the options of the optimizers named
+        parser({n: optimizer_options(n) for n in _names(argv, command) if n in OPTIMIZERS}).parse_args(argv)
+    first, _ = parser().parse_known_args(argv)
+    if command == "optimize":
+        integer(first.budget, "--budget")
+        integer(first.seed, "--seed", low=0)
+    else:
+        integer(first.seeds, "--seeds")
+        integer(first.budget, "--budget")
+    names = [choice(n, "optimizer", OPTIMIZERS) for n in _names(argv, command, first)]
+    options = {n: optimizer_options(n) for n in names}  # imports the optimizers' classes (BO's: torch)
+    args, unknown = parser(options).parse_known_args(argv)
+    if unknown:
+        raise ValueError(_not_an_option(unknown, names))
+    given = {k[len("option "):]: v for k, v in vars(args).items() if k.startswith("option ")}
+    args.options = {n: {o.name: given[o.name] for o in options[n] if o.name in given} for n in names}
+    return args
+
+
+def _add_options(command: argparse.ArgumentParser, options: dict[str, list] | None) -> None:
+    if options:  # the second stage: stormbo.optim imported (no torch)
+        from stormbo.optim.options import add_arguments
+
+        add_arguments(command, options)
+
+
+def _names(argv: list[str], command: str, first: argparse.Namespace | None = None) -> list[str]:
+    """The optimizers an ``optimize`` or ``compare`` command line names (or its default), from
+    its first stage ``first`` (else, for its help, from ``--optimizer(s)`` alone)."""
+    key = "optimizer" if command == "optimize" else "optimizers"
+    if first is None:
+        names = argparse.ArgumentParser(add_help=False)
+        names.add_argument(f"--{key}", default="bo" if command == "optimize" else "bo,ga,random")
+        first, _ = names.parse_known_args(argv)
+    return [o.strip() for o in getattr(first, key).split(",") if o.strip()]
+
+
+def _not_an_option(unknown: list[str], names: list[str]) -> str:
+    """What to say of arguments no optimizer named takes: which optimizers take the first."""
+    from stormbo.optim.options import takers
+
+    shown, found = takers(unknown[0].split("=", 1)[0])
+    if not found:
+        return f"unrecognized arguments: {' '.join(unknown)}"
+    return f"{shown} applies to --optimizer {' / '.join(found)} only, not {', '.join(names)}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``stormbo ARGV`` and return the exit code (0 done, 1 a run failed, 2 bad input)."""
     quiet_third_party()  # before anything imports gpytorch
-    args = parser().parse_args(argv)
     commands = {"scenarios": scenarios_command, "simulate": simulate_command, "optimize": optimize_command,
                 "compare": compare_command, "uq": uq_command}
     try:
+        args = _parse(list(sys.argv[1:] if argv is None else argv))
         return commands[args.command](args)
     except (ValueError, FileNotFoundError) as exc:
         print(f"stormbo: error: {exc}", file=sys.stderr)
@@ -205,22 +269,7 @@ def optimize_command(args: argparse.Namespace) -> int:
     from stormbo.plotting import plot_convergence
 
     one_torch_thread()
-
-    options = {}
-    if args.n_init is not None:
-        if args.optimizer != "bo":
-            raise ValueError(f"--n-init applies to --optimizer bo only, not {args.optimizer}")
-        options["n_init"] = args.n_init
-    if args.composite is not None:
-        if args.optimizer != "bo":
-            raise ValueError(f"--[no-]composite applies to --optimizer bo only, not {args.optimizer}")
-        options["composite"] = args.composite
-    for key in ("risk", "alpha", "n_verify"):
-        if getattr(args, key) is not None:
-            if args.optimizer != "risk-bo":
-                flag = key.replace("_", "-")
-                raise ValueError(f"--{flag} applies to --optimizer risk-bo only, not {args.optimizer}")
-            options[key] = getattr(args, key)
+    options = args.options[args.optimizer]
     with _make_env(args.scenario, args.policy, max_workers=args.workers) as env:
         optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume,
                                    **options)
@@ -293,8 +342,8 @@ def compare_command(args: argparse.Namespace) -> int:
     from stormbo.experiments import compare
 
     optimizers = [o.strip() for o in args.optimizers.split(",") if o.strip()]
-    evaluations, _ = compare(args.scenario, optimizers, args.seeds, args.budget,
-                             client=args.scheduler, out=args.out, workers=args.workers)
+    evaluations, _ = compare(args.scenario, optimizers, args.seeds, args.budget, client=args.scheduler,
+                             out=args.out, workers=args.workers, options={n: o for n, o in args.options.items() if o})
     out = Path(args.out)
     print((out / "summary.md").read_text())
     a = evaluations.attrs

@@ -16,7 +16,7 @@ from torch.quasirandom import SobolEngine
 from stormbo.cli import _recommendation, main
 from stormbo.optim import RandomSearch
 from stormbo.scenarios import SCENARIOS, Theta
-from tests.oracles import oracle
+from tests.oracles import imports_torch, oracle
 
 THETA_TOML = (Path(__file__).resolve().parents[1] / "examples" / "theta.toml").read_text()
 
@@ -126,7 +126,7 @@ def test_composite_bo_from_the_command_line(tmp_path, capsys):
 
 def test_n_init_is_for_bo_only(tmp_path, capsys):
     assert main(["optimize", "theta", "--optimizer", "ga", "--n-init", "3", "--out", str(tmp_path / "ga")]) == 2
-    assert "--n-init applies to --optimizer bo only" in capsys.readouterr().err
+    assert "--n-init applies to --optimizer bo / risk-bo / smac only, not ga" in capsys.readouterr().err
     assert not (tmp_path / "ga").exists()  # refused before any simulation
     assert main(["optimize", "theta", "--optimizer", "nope", "--out", str(tmp_path / "nope")]) == 2
     assert "optimizer must be one of bo, ga" in capsys.readouterr().err
@@ -275,3 +275,68 @@ def test_optimize_risk_bo_on_a_storm_ensemble(tmp_path, capsys):
     assert main(["optimize", "theta", "--optimizer", "risk-bo", "--out", str(tmp_path / "t")]) == 2
     assert "risk-bo needs an env with a storm ensemble" in capsys.readouterr().err
     assert not (tmp_path / "b").exists() and not (tmp_path / "t").exists()
+
+
+class Echo(RandomSearch):
+    """An optimizer of every option type, registered for the test: it keeps what it was given."""
+
+    name = "echo"
+    given = {}
+
+    def __init__(self, objective, budget=30, seed=0, level: int = 1, ratio: float | None = None, label: str = "a",
+                 flag: bool = True, table: dict | None = None, **kwargs):
+        """Random search.
+
+        Args:
+            level: How deep. Not read.
+            ratio: A share (0.5: half).
+            label: A name, 100% free.
+            flag: Whether to.
+            table: Not an option (a dict).
+        """
+        super().__init__(objective, budget, seed, **kwargs)
+        Echo.given = {"level": level, "ratio": ratio, "label": label, "flag": flag}
+
+
+def test_the_options_of_an_optimizer_are_its_signatures(tmp_path, capsys, monkeypatch):
+    from stormbo.optim.registry import OPTIMIZERS, LazyFactory
+
+    monkeypatch.setitem(OPTIMIZERS, "echo", LazyFactory("tests.test_cli", "Echo"))
+    with pytest.raises(SystemExit) as done:
+        main(["optimize", "theta", "--optimizer", "echo", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert done.value.code == 0
+    for line in ["--level INT How deep (default 1).", "--ratio FLOAT A share (0.5: half).",
+                 "--label STR A name, 100% free (default a).", "--flag, --no-flag Whether to (default True)."]:
+        assert line in text
+    assert "--table" not in text
+    out = tmp_path / "echo"
+    assert main(["optimize", "theta", "--optimizer", "echo", "--budget", "2", "--level", "3", "--ratio", "0.25",
+                 "--label", "b", "--no-flag", "--out", str(out)]) == 0
+    assert Echo.given == {"level": 3, "ratio": 0.25, "label": "b", "flag": False}
+    assert main(["optimize", "theta", "--optimizer", "echo", "--budget", "2", "--out", str(tmp_path / "d")]) == 0
+    assert Echo.given == {"level": 1, "ratio": None, "label": "a", "flag": True}  # none given: the signature's
+    capsys.readouterr()
+    assert main(["optimize", "theta", "--optimizer", "echo", "--table", "1", "--out", str(tmp_path / "t")]) == 2
+    assert "unrecognized arguments: --table 1" in capsys.readouterr().err
+
+
+def test_compare_gives_each_option_to_the_optimizers_that_take_it():
+    from stormbo.cli import _parse
+
+    args = _parse(["compare", "theta", "--optimizers", "bo,smac,random", "--n-init", "3", "--no-composite",
+                   "--out", "x"])
+    assert args.options == {"bo": {"n_init": 3, "composite": False}, "smac": {"n_init": 3}, "random": {}}
+    with pytest.raises(ValueError, match="--alpha applies to --optimizer risk-bo only, not ga, random"):
+        _parse(["compare", "theta", "--optimizers", "ga,random", "--alpha", "0.5", "--out", "x"])
+
+
+def test_a_bad_budget_or_seed_is_refused_before_torch_is_imported():
+    for bad, message in [(["--budget", "0"], "--budget must be a positive integer, got 0"),
+                         (["--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+                         (["--optimizer", "nope"], "optimizer must be one of bo, ga")]:
+        code = (f"from stormbo.cli import main\nimport contextlib, io\nerr = io.StringIO()\n"
+                f"with contextlib.redirect_stderr(err):\n    assert main({['optimize', 'theta', '--out', 'x'] + bad!r}) == 2\n"
+                f"assert {message!r} in err.getvalue(), err.getvalue()")
+        assert not imports_torch(code)
+    assert not imports_torch("from stormbo.cli import main\nassert main(['compare', 'theta', '--seeds', '0', '--out', 'x']) == 2")

@@ -94,7 +94,8 @@ class GeneticAlgorithm(Optimizer):
         budget: Number of evaluations, the initial population included.
         seed: Seed of the GA's own ``random.Random``.
         preset: ``"real"`` (the fair real-coded GA) or ``"paper"`` (the paper's GA).
-        population: Population size (and offspring per generation).
+        population: Population size (and offspring per generation). This and what follows:
+            None (default) takes the preset's value (:data:`PRESETS`).
         cxpb: Probability that a pair of parents is crossed.
         mutpb: Probability that an offspring is mutated.
         indpb: Per-gene mutation probability (``real`` default: ``1/d``).
@@ -104,25 +105,31 @@ class GeneticAlgorithm(Optimizer):
         elitist: Survival of the best of parents and offspring (``mu + lambda``) instead
             of the offspring replacing the population.
         deduplicate: Never simulate a decision twice (reuse its performance).
-        **kwargs: ``out``, ``resume``, ``progress`` as for :class:`Optimizer`.
+        **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`Optimizer`.
     """
 
     name = "ga"
     accepts_initial_X = True  # the warm start takes the first places of the initial population
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", **params: Any):
+    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", *,
+                 population: int | None = None, cxpb: float | None = None, mutpb: float | None = None,
+                 indpb: float | None = None, tournsize: int | None = None, eta_crossover: float | None = None,
+                 eta_mutation: float | None = None, elitist: bool | None = None, deduplicate: bool | None = None,
+                 **kwargs: Any):
         choice(preset, "preset", PRESETS)
-        run_kwargs = {k: params.pop(k) for k in ("out", "resume", "progress", "initial_X") if k in params}
-        super().__init__(objective, budget, seed, **run_kwargs)
-        unknown = set(params) - set(PRESETS[preset])
+        super().__init__(objective, budget, seed, **kwargs)
+        given = {k: v for k, v in dict(population=population, cxpb=cxpb, mutpb=mutpb, indpb=indpb, tournsize=tournsize,
+                                       eta_crossover=eta_crossover, eta_mutation=eta_mutation, elitist=elitist,
+                                       deduplicate=deduplicate).items() if v is not None}
+        unknown = set(given) - set(PRESETS[preset])
         if unknown:
-            raise ValueError(f"unknown parameters for preset {preset!r}: {sorted(unknown)}")
+            raise ValueError(f"preset {preset!r} has no {', '.join(sorted(unknown))} (options of preset 'real')")
         self.preset = preset
         self.name = "ga" if preset == "real" else "ga-paper"
         if preset == "paper" and not (np.all(self.bounds[0] == 0.0) and np.all(self.bounds[1] == 1.0)):
             raise ValueError(f"the paper's GA needs bounds [0, 1] in every dimension (its mutFlipBit sets a "
                              f"setting to 0 or 1), got {self.bounds.tolist()}")
-        p = {**PRESETS[preset], **params}
+        p = {**PRESETS[preset], **given}
         small = self.dim <= 4
         if p["population"] is None:
             p["population"] = 10 if small else 20

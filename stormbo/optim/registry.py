@@ -23,11 +23,14 @@ class LazyFactory:
     def __init__(self, module: str, name: str, **fixed: Any):
         self.module, self.name, self.fixed = module, name, fixed
 
-    def __call__(self, objective: Any, budget: int, seed: int, **options: Any) -> Optimizer:
+    def load(self) -> type[Optimizer]:
+        """The optimizer's class (its module imported)."""
         from importlib import import_module
 
-        cls = getattr(import_module(self.module), self.name)
-        return cls(objective, budget, seed, **self.fixed, **options)
+        return getattr(import_module(self.module), self.name)
+
+    def __call__(self, objective: Any, budget: int, seed: int, **options: Any) -> Optimizer:
+        return self.load()(objective, budget, seed, **self.fixed, **options)
 
 
 Factory = Callable[..., Optimizer]

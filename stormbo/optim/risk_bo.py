@@ -93,12 +93,14 @@ class RiskAwareBO(BOBase):
             :class:`~stormbo.scenarios.UncertainTheta`, ``UncertainGamma``).
         budget: Simulations, each one (decision, storm) pair, the initial design included.
         seed: Seed of the whole run.
-        risk: ``"cvar"``, ``"var"``, ``"mean"`` or ``"worst"`` (keyword-only, as what follows;
-            ``env, budget, seed`` are positional as for every optimizer of the registry).
+        risk: The risk measure over the ensemble: ``"cvar"``, ``"var"``, ``"mean"`` or
+            ``"worst"``. Keyword-only, as what follows (``env, budget, seed`` are positional
+            as for every optimizer of the registry).
         alpha: Risk level in (0, 1) (CVaR and VaR).
         n_init: Initial Sobol design over (decision, storm), in ``[2, budget]`` (default
             ``min(budget - 1, max(5, 2 (d + 1)))``).
-        storm_rule: One of :data:`STORM_RULES` (default ``"tail-variance"``).
+        storm_rule: How the storm of a simulation is chosen: ``"tail-variance"`` (default),
+            ``"variance"`` or ``"random"`` (:data:`STORM_RULES`, see the module).
         transform: ``"log"`` (Bilog, default; the risk is computed after mapping back) or ``"none"``.
         features: Storm features (see :func:`storm_features`; default: chosen automatically).
         q: Decisions proposed (jointly, by qLogEI of the risk) and simulated in parallel per

@@ -73,8 +73,10 @@ def test_ga_on_an_env_in_batches():
 @pytest.mark.parametrize("kwargs, message", [
     ({"preset": "fast"}, "preset must be one of"),
     ({"population": 1}, "population must be an integer >= 2, got 1"),
-    ({"eta": 3}, r"unknown parameters for preset 'real': \['eta'\]"),
+    ({"preset": "paper", "eta_mutation": 3.0}, r"preset 'paper' has no eta_mutation \(options of preset 'real'\)"),
 ])
 def test_bad_arguments(branin, kwargs, message):
     with pytest.raises(ValueError, match=message):
         GeneticAlgorithm(branin, budget=10, **kwargs)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'eta'"):
+        GeneticAlgorithm(branin, budget=10, eta=3.0)
