@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from stormbo.optim.base import Optimizer
+from stormbo.validation import choice
 
 
 class LazyFactory:
@@ -22,11 +23,14 @@ class LazyFactory:
     def __init__(self, module: str, name: str, **fixed: Any):
         self.module, self.name, self.fixed = module, name, fixed
 
-    def __call__(self, objective: Any, budget: int, seed: int, **options: Any) -> Optimizer:
+    def load(self) -> type[Optimizer]:
+        """The optimizer's class (its module imported)."""
         from importlib import import_module
 
-        cls = getattr(import_module(self.module), self.name)
-        return cls(objective, budget, seed, **self.fixed, **options)
+        return getattr(import_module(self.module), self.name)
+
+    def __call__(self, objective: Any, budget: int, seed: int, **options: Any) -> Optimizer:
+        return self.load()(objective, budget, seed, **self.fixed, **options)
 
 
 Factory = Callable[..., Optimizer]
@@ -37,15 +41,15 @@ OPTIMIZERS: dict[str, Factory] = {
     "ga": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="real"),
     "ga-paper": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="paper"),
     "random": LazyFactory("stormbo.optim.random_search", "RandomSearch"),
-    "tpe": LazyFactory("stormbo.optim.optuna_samplers", "TPE"),
+    "tpe": LazyFactory("stormbo.optim.peers.optuna", "TPE"),
     # risk-aware BO over a storm ensemble (an env with env.storms: uncertain-theta, uncertain-gamma)
     "risk-bo": LazyFactory("stormbo.optim.risk_bo", "RiskAwareBO"),
     # the peers (the `peers` extra): Optuna's GP sampler and CMA-ES, Ax, HEBO, SMAC3
-    "optuna-gp": LazyFactory("stormbo.optim.optuna_samplers", "OptunaGP"),
-    "cmaes": LazyFactory("stormbo.optim.optuna_samplers", "CMAES"),
-    "ax": LazyFactory("stormbo.optim.ax_peer", "Ax"),
-    "hebo": LazyFactory("stormbo.optim.hebo_peer", "HEBO"),
-    "smac": LazyFactory("stormbo.optim.smac_peer", "SMAC"),
+    "optuna-gp": LazyFactory("stormbo.optim.peers.optuna", "OptunaGP"),
+    "cmaes": LazyFactory("stormbo.optim.peers.optuna", "CMAES"),
+    "ax": LazyFactory("stormbo.optim.peers.ax", "Ax"),
+    "hebo": LazyFactory("stormbo.optim.peers.hebo", "HEBO"),
+    "smac": LazyFactory("stormbo.optim.peers.smac", "SMAC"),
 }
 
 
@@ -63,6 +67,4 @@ def make_optimizer(name: str, objective: Any, budget: int, seed: int, **options:
     Returns:
         The optimizer, not yet run.
     """
-    if name not in OPTIMIZERS:
-        raise ValueError(f"unknown optimizer {name!r}; one of {', '.join(OPTIMIZERS)}")
-    return OPTIMIZERS[name](objective, budget, seed, **options)
+    return OPTIMIZERS[choice(name, "optimizer", OPTIMIZERS)](objective, budget, seed, **options)

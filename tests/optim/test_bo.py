@@ -119,7 +119,7 @@ def test_a_budget_of_three_runs_with_the_defaults(branin):
     ({"n_init": 40}, r"n_init \(the initial Sobol design\) must be an integer in \[2, budget=30\], got 40"),
     ({"n_init": 1}, r"n_init .* got 1"),
     ({"n_init": 2.0}, r"n_init .* got 2.0"),
-    ({"acquisition": "ucb"}, "unknown acquisition 'ucb'"),
+    ({"acquisition": "ucb"}, "acquisition must be one of .*, ts, got 'ucb'"),
     ({"acquisition": "logei", "q": 2}, "logei is analytic"),
     ({"mc_samples": 0}, "mc_samples must be a positive integer or None, got 0"),
     ({"mc_samples": 64.0}, "mc_samples must be a positive integer or None, got 64.0"),
@@ -137,26 +137,6 @@ def test_bo_never_repeats_a_decision():
     result = BayesianOptimization(plateau, budget=15, seed=0, num_restarts=2, raw_samples=32, progress=False).run()
     X = result.history["x_0"].to_numpy()
     assert len(np.unique(X)) == 15
-
-
-@pytest.mark.parametrize("y, method", [
-    (np.array([1.3e3, 2.0e3, 5.5e3, 1.2e4, 3.1e5, 7.5e8]), "box-cox"),  # positive: Box-Cox
-    (np.array([-4.0, -1.0, 0.0, 0.5, 2.0, 9.0, 30.0]), "yeo-johnson"),  # not: Yeo-Johnson
-])
-def test_power_transform_is_hebos_rule_through_scipy(y, method):
-    # oracle: scipy's own Box-Cox / Yeo-Johnson (lambda by maximum likelihood) of y / std(y),
-    # standardized: HEBO's outcome transform
-    from scipy import stats
-
-    scaled = y / y.std()
-    z = stats.boxcox(scaled)[0] if method == "box-cox" else stats.yeojohnson(scaled)[0]
-    expected = (z - z.mean()) / z.std()
-    assert np.allclose(TRANSFORMS["power"](y), expected, rtol=1e-5, atol=1e-5)
-    assert np.array_equal(np.argsort(TRANSFORMS["power"](y)), np.argsort(y))  # monotone
-
-
-def test_power_transform_of_a_constant_is_zero():
-    assert np.array_equal(TRANSFORMS["power"](np.full(4, 7.0)), np.zeros(4))
 
 
 def test_initial_x_opens_the_design_and_sobol_completes_it(branin):

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from stormbo.optim import OPTIMIZERS, BayesianOptimization, GeneticAlgorithm, RandomSearch, make_optimizer
-from stormbo.optim.optuna_samplers import TPE
+from stormbo.optim.peers.optuna import TPE
 
 EXPECTED = {"bo": BayesianOptimization, "ga": GeneticAlgorithm, "ga-paper": GeneticAlgorithm, "random": RandomSearch,
             "tpe": TPE}
@@ -43,7 +43,7 @@ def test_options_reach_the_optimizer(branin):
 
 
 def test_unknown_name_lists_the_known_ones(branin):
-    with pytest.raises(ValueError, match="unknown optimizer 'hill-climbing-xyz'") as error:
+    with pytest.raises(ValueError, match="optimizer must be one of .*, got 'hill-climbing-xyz'") as error:
         make_optimizer("hill-climbing-xyz", branin, 10, 0)
     assert all(name in str(error.value) for name in OPTIMIZERS)
 
@@ -54,7 +54,7 @@ def test_risk_bo_refuses_an_objective_without_storms(branin):
 
 
 RUN_EVERY_OPTIMIZER = """
-import hashlib, sys
+import sys
 import torch
 from stormbo.optim import make_optimizer
 from tests.optim.peers import Bowl
@@ -66,8 +66,8 @@ class TermBowl(Bowl):  # the bowl as a known sum of two terms: BO's composite fo
 
 for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermBowl())]:
     result = make_optimizer(name, objective, 12, 0, progress=False).run()
-    history = result.history[["x_0", "x_1", "y"]].to_numpy()
-    print(name, type(objective).__name__, hashlib.sha256(history.tobytes()).hexdigest())
+    # the history itself (repr: every bit), so that two processes that differ show where
+    print(name, type(objective).__name__, result.history[["x_0", "x_1", "y"]].to_numpy().tolist())
 """
 
 
@@ -75,7 +75,7 @@ for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermB
 def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr():
     # Python salts the hash of strings per process (PYTHONHASHSEED): an optimizer that
     # iterates over a set of strings, or of objects hashed by their repr, gives a different
-    # history in every process. SMAC 2.4.1 did (stormbo.optim.smac_peer); so did nothing else.
+    # history in every process. SMAC 2.4.1 did (stormbo.optim.peers.smac); so did nothing else.
     names = sorted(set(OPTIMIZERS) - ENSEMBLE_ONLY - {"ga-paper"})  # ga-paper: unit bounds only
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
     procs = [subprocess.Popen([sys.executable, "-c", RUN_EVERY_OPTIMIZER, *names],
