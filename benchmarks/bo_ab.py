@@ -1,6 +1,6 @@
 """A/B of BO variants on full optimization runs over a development suite, paired by seed.
 
-    nice -n 19 python benchmarks/bo_ab.py [--variants base,map,power] [--problems gamma,theta,...]
+    nice -n 19 python benchmarks/bo_ab.py [--variants base,map,composite-mc128] [--problems gamma,theta,...]
                                           [--seeds 0-9] [--jobs 2] [--out results/ab] [--table-only]
 
 A variant is a set of options of ``BayesianOptimization`` (or a function of the problem
@@ -64,21 +64,6 @@ class SyntheticTerms(Synthetic):
         return self._terms(_array(X))
 
 
-class SyntheticConstrained(SyntheticTerms):
-    """A :class:`SyntheticTerms` some of whose terms are penalties for breaking a limit
-    (``constraint_names``), each with a continuous proxy (``constraints(X)``, ``n x c``,
-    ``> 0`` exactly where the penalty is), as an ``SWMMEnv`` with flooding penalties is."""
-
-    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray],
-                 terms: Callable[[np.ndarray], np.ndarray], term_names: tuple[str, ...],
-                 proxies: Callable[[np.ndarray], np.ndarray], constraint_names: tuple[str, ...]):
-        super().__init__(name, d, f, terms, term_names)
-        self._proxies, self.constraint_names = proxies, tuple(constraint_names)
-
-    def constraints(self, X: Any) -> np.ndarray:
-        return self._proxies(_array(X))
-
-
 def _array(X: Any) -> np.ndarray:
     return np.atleast_2d(np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64))
 
@@ -134,14 +119,6 @@ def basins_penalty_terms(X: np.ndarray) -> np.ndarray:
     return np.hstack([costs, 1e6 * (flood > 0), np.ones((len(X), 1))])
 
 
-def basins_proxies(X: np.ndarray) -> np.ndarray:
-    """The plateaus' proxies: each basin's storage over its capacity (``n x 6``)."""
-    return _basins_flow(X)[1]
-
-
-_SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
-
-
 def ackley_plateau(X: np.ndarray) -> np.ndarray:
     """Shifted Ackley in d = 5 (minimum 0 at ``_SHIFT5``, on [-5, 5] scaled to the box), plus
     a flooding-like plateau 1e5 + 1e5 * depth where ``x_0 + x_1 < 0.7`` (about a quarter of
@@ -183,19 +160,18 @@ SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (l
              "basins6c": (basins, 6), "ackley5c": (ackley_plateau, 5), "levy8c": (levy_heavy, 8)}
 #: synthetic problem -> (its terms, their names): those that are a known sum of terms.
 SYNTHETIC_TERMS = {"basins6": (basins_terms, tuple(f"basin {i + 1}" for i in range(6)) + ("offset",))}
-#: synthetic problem -> (terms, names, proxies, constraint names): the same functions, their
-#: penalty plateaus as constraint terms (for BO's ``constraints``).
-SYNTHETIC_CONSTRAINED = {
+#: synthetic problem -> (terms, names): the same functions as sums of terms, their penalty
+#: plateaus terms of their own (the suite of the composite variants).
+SYNTHETIC_TERMS.update({
     "basins6c": (basins_penalty_terms, tuple(f"basin {i + 1}" for i in range(6))
-                 + tuple(f"flooded {i + 1}" for i in range(6)) + ("offset",),
-                 basins_proxies, tuple(f"flooded {i + 1}" for i in range(6))),
-    "ackley5c": (ackley_terms, ("ackley", "plateau"), lambda X: (0.7 - X[:, 0] - X[:, 1])[:, None], ("plateau",)),
-    "levy8c": (levy_terms, ("levy", "plateau"), lambda X: (X[:, :3].sum(1) - 2.1)[:, None], ("plateau",)),
-}
+                 + tuple(f"flooded {i + 1}" for i in range(6)) + ("offset",)),
+    "ackley5c": (ackley_terms, ("ackley", "plateau")),
+    "levy8c": (levy_terms, ("levy", "plateau")),
+})
 
 #: problem -> budget.
 PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30,
-            "basins6c": 30, "ackley5c": 30, "levy8c": 30,  # the constrained suite: --problems ...
+            "basins6c": 30, "ackley5c": 30, "levy8c": 30,  # the composite suite: --problems ...
             "epsilon": 30}  # epsilon (d = 11, ~7 s a simulation) only when named: --problems epsilon
 DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
 
@@ -203,8 +179,6 @@ DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
 def make_problem(name: str) -> Any:
     if name in SYNTHETIC:
         f, d = SYNTHETIC[name]
-        if name in SYNTHETIC_CONSTRAINED:
-            return SyntheticConstrained(name, d, f, *SYNTHETIC_CONSTRAINED[name])
         if name in SYNTHETIC_TERMS:
             return SyntheticTerms(name, d, f, *SYNTHETIC_TERMS[name])
         return Synthetic(name, d, f)
@@ -225,42 +199,27 @@ def _centre_open(problem: Any) -> dict:
 VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "base": {"model_options": {"priors": None}, "composite": False},  # BO's default until the MAP A/B
     "map": {"model_options": {"priors": "dim-scaled"}, "composite": False},  # the default until composite
-    "power": {"transform": "power", "composite": False},
     "centre-open": lambda p: {**_centre_open(p), "composite": False},
-    "map-power": {"model_options": {"priors": "dim-scaled"}, "transform": "power", "composite": False},
     "map-centre-open": lambda p: {**_centre_open(p), "model_options": {"priors": "dim-scaled"}, "composite": False},
     "ts": {"acquisition": "ts"},
     # grey-box: one GP per term, qLogEI of their known sum (MAP priors), the joint fit to convergence
     "composite": {"composite": True, "composite_fit_steps": None},
-    "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # capped at 150 steps: the default
-    # the same with 128 quasi-MC samples of the terms' posterior in qLogEI instead of 256 (BO's time at d = 11)
+    "composite-cap150": {"composite": True, "composite_fit_steps": 150},  # capped at 150 steps (256 MC samples)
+    # the same with 128 quasi-MC samples of the terms' posterior in qLogEI instead of 256: BO's default
     "composite-mc128": {"composite": True, "composite_fit_steps": 150, "mc_samples": 128},
-    # penalties as constraints: the constraint terms' proxies modelled, constrained qLogEI of the rest
-    "constrained": {"composite": True, "constraints": True, "composite_fit_steps": None},
-    "constrained-cap150": {"composite": True, "constraints": True, "composite_fit_steps": 150},
 }
 #: variants that need an objective made of terms (``term_names``); skipped on other problems.
-NEEDS_TERMS = {"composite", "composite-cap150", "composite-mc128", "constrained", "constrained-cap150"}
-#: variants that need constraint terms (``constraint_names``); skipped on other problems.
-NEEDS_CONSTRAINTS = {"constrained", "constrained-cap150"}
-#: the scenarios with constraint terms (pure penalties: pystorms' flooding penalties).
-CONSTRAINED_SCENARIOS = {"theta", "epsilon"}
+NEEDS_TERMS = {"composite", "composite-cap150", "composite-mc128"}
 
 
 def has_terms(problem: str) -> bool:
     """Whether the problem is a known sum of terms: every SWMM scenario, and the synthetic
-    problems of :data:`SYNTHETIC_TERMS` and :data:`SYNTHETIC_CONSTRAINED`."""
-    return problem not in SYNTHETIC or problem in SYNTHETIC_TERMS or problem in SYNTHETIC_CONSTRAINED
-
-
-def has_constraints(problem: str) -> bool:
-    """Whether the problem has constraint terms (theta, epsilon, the constrained synthetics)."""
-    return problem in CONSTRAINED_SCENARIOS or problem in SYNTHETIC_CONSTRAINED
+    problems of :data:`SYNTHETIC_TERMS`."""
+    return problem not in SYNTHETIC or problem in SYNTHETIC_TERMS
 
 
 def applies(variant: str, problem: str) -> bool:
-    return (variant not in NEEDS_TERMS or has_terms(problem)) and (
-        variant not in NEEDS_CONSTRAINTS or has_constraints(problem))
+    return variant not in NEEDS_TERMS or has_terms(problem)
 
 
 def options(variant: str, problem: Any) -> dict:
@@ -390,7 +349,7 @@ def _seeds(text: str) -> list[int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", default="base,map,power,centre-open")
+    parser.add_argument("--variants", default="map,composite-mc128")
     parser.add_argument("--problems", default=",".join(DEFAULT_SUITE))
     parser.add_argument("--seeds", default="0-9")
     parser.add_argument("--jobs", type=int, default=2)
@@ -408,7 +367,7 @@ def main() -> None:
     for v in variants:
         for p in problems:
             if not applies(v, p):
-                print(f"skipping {v} on {p}: the problem has no terms or no constraint terms", flush=True)
+                print(f"skipping {v} on {p}: the problem has no terms", flush=True)
     # seeds outermost: whatever is finished when the run is stopped is paired across variants
     tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in seeds for p in problems for v in variants
              if best_of(run_dir(out, p, v, s)) is None and applies(v, p)]

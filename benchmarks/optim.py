@@ -8,9 +8,9 @@ restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured sid
 with one gamma simulation (``stormbo.engine.run.run``, in this process), on one torch
 thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
 (``composite=True``: the default with 128 MC samples, its joint fit to convergence, 256 MC
-samples (the default before), with constraints) BO against the scalar GP on the logs of ``results/ab-joint``, and the default's
-mean over the 25 iterations of a whole epsilon run. Target: at most 1.5 s per iteration at
-d = 11. Data: uniform decisions on the real scenarios (the
+samples) BO against the scalar GP on the evaluations of BO's seed-0 runs in ``results/gamma`` and
+``results/epsilon``, and the default's mean over the 25 iterations of a whole epsilon run. Data:
+uniform decisions on the real scenarios (the
 cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
 """
 
@@ -67,47 +67,36 @@ def main():
 
 def composite_cost(repeats: int, sim: float) -> None:
     """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
-    at n = 30 on the evaluations (with their terms and constraint proxies) of an A/B run of
-    ``results/ab-joint`` (``benchmarks/bo_ab.py``): composite BO (the default: its joint fit
-    capped at 150 L-BFGS-B steps, 128 MC samples), fitted to convergence, with 256 MC samples, and, where the scenario has constraint terms, with its penalties as
-    constraints (capped as the default, or fitted to the end)."""
-    import pandas as pd
-
+    at n = 30 on the evaluations (with their terms) of BO's seed-0 run of the committed
+    comparison (``results/gamma``, ``results/epsilon``): composite BO (the default: its joint
+    fit capped at 150 L-BFGS-B steps, 128 MC samples), fitted to convergence, with 256 MC samples."""
+    from stormbo.experiments.store import read, rows
     from stormbo.scenarios import make_env
 
     for name in ("gamma", "epsilon"):
-        runs = [ROOT / "results" / "ab-joint" / name / v / "seed-0" for v in ("constrained", "composite")]
-        found = [r for r in runs if (r / "result.json").exists()]
-        if not found:
-            print(f"{name}: no finished composite run under results/ab-joint/{name} (benchmarks/bo_ab.py makes it)")
+        if not (ROOT / "results" / name / "runs.json").exists():
+            print(f"{name}: no committed comparison in results/{name} (make results makes it)")
             continue
-        frame = pd.read_csv(found[0] / "evaluations.csv").sort_values("evaluation").head(30)
-        X, y = frame.filter(regex=r"^x_\d+$").to_numpy(dtype=float), frame["y"].to_numpy()
-        terms = frame.filter(regex="^term ").to_numpy(dtype=float)
-        proxies = frame.filter(regex="^constraint ").to_numpy(dtype=float)
         with make_env(name, max_workers=0) as env:
+            frame = rows(read(ROOT / "results" / name), {"problem": name, "optimizer": "bo", "seed": 0}).head(30)
+            X, y = frame[list(env.decision_names)].to_numpy(dtype=float), frame["y"].to_numpy()
+            terms = frame[[f"term {n}" for n in env.term_names]].to_numpy(dtype=float)
             variants = {"gp": {"composite": False}, "composite, fit to end": {"composite": True, "composite_fit_steps": None},
                         "composite (default)": {"composite": True},
                         "composite, 256 MC": {"composite": True, "mc_samples": 256}}
-            if proxies.shape[1] and not np.isnan(proxies).any():
-                variants.update({"constrained, fit to end": {"composite": True, "constraints": True,
-                                                             "composite_fit_steps": None},
-                                 "constrained": {"composite": True, "constraints": True}})
             bos = {k: BayesianOptimization(env, budget=31, seed=0, **o) for k, o in variants.items()}
             times = {k: [] for k in bos}
             for k in range(repeats):
                 for label, bo in bos.items():
                     t0 = time.perf_counter()
-                    bo.propose(X, y, q=1, iteration=k, terms=terms if bo.composite else None,
-                               constraints=proxies if bo.constraints else None)
+                    bo.propose(X, y, q=1, iteration=k, **({"terms": terms} if bo.composite else {}))
                     times[label].append(time.perf_counter() - t0)
             whole = [] if name != "epsilon" else run_mean(bos["composite (default)"], X, y, terms)
         t = {k: float(np.median(v)) for k, v in times.items()}
         for label in bos:
             if label != "gp":
                 print(f"{env.dim:>3} {label:<21}{t[label]:>9.3f}{t[label] / sim:>13.2f}   "
-                      f"({t[label] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s; {terms.shape[1]} terms, "
-                      f"{proxies.shape[1]} proxies; {name})")
+                      f"({t[label] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s; {terms.shape[1]} terms; {name})")
         if whole:
             print(f"{env.dim:>3} the default over a whole run: {np.mean(whole):.3f} s an iteration (mean of its "
                   f"{len(whole)} iterations, n = 5..29 evaluations seen; {name})")

@@ -8,8 +8,8 @@ closed and a pond floods. The grid (``--step 0.001``) shows that cliff: the scor
 patch of 11 cells of 0.001 (valve 1 at 0.039 - 0.042, valve 2 at 0.043 - 0.047: about 1e-5 of
 the unit square), right beside settings that flood (valve 1 under 0.039, or valve 2 under
 0.043), and rises linearly away from it (about 3 per 0.001). No run of 30 simulations has
-found the patch: the best static value of any is 50.4 (``results/ab/theta-closed-loop/
-static-composite/seed-1``: 0.0409, 0.0503); ``stormbo optimize theta --optimizer cmaes
+found the patch: the best static value of any is 50.4 (the A/B run of ``results/ab/summary.csv``
+of suite ``theta-closed-loop``, variant ``static-composite``, seed 1: 0.0409, 0.0503); ``stormbo optimize theta --optimizer cmaes
 --budget 300 --seed 0`` ends at 259.6, ``--optimizer random --budget 1000`` at 401.8.
 """
 

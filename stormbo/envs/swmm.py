@@ -35,6 +35,7 @@ from stormbo.envs.checks import (
     check_reading,
     check_settable,
 )
+from stormbo.envs.summary import summarize
 from stormbo.objectives import Objective, Reading
 from stormbo.validation import integer
 
@@ -243,6 +244,7 @@ class SWMMEnv:
         ``result_callback(i, result)``, if given, receives each row's whole
         :class:`~stormbo.engine.run.Result` (its continuity errors too) as it finishes."""
         x = self.check(X)
+
         def report(i: int, r: Result) -> None:
             if callback is not None:
                 callback(i, r.value, r.seconds)
@@ -255,8 +257,7 @@ class SWMMEnv:
 
     @property
     def term_names(self) -> tuple[str, ...]:
-        """The names of the objective's ``n_terms`` terms (``objective.term_names``), the
-        columns of :meth:`terms`."""
+        """The names of the objective's ``n_terms`` terms, the columns of :meth:`terms`."""
         return self.objective.term_names
 
     def terms(self, X: ArrayLike | torch.Tensor, executor: Executor | None = None) -> np.ndarray:
@@ -357,8 +358,6 @@ class SWMMEnv:
             A float ``pandas.Series``, ``summarize(self, self.simulate(x))`` (see
             :func:`stormbo.envs.summary.summarize` for its rows).
         """
-        from stormbo.envs.summary import summarize
-
         return summarize(self, self.simulate(x))
 
     def uncontrolled(self) -> float:

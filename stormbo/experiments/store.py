@@ -10,13 +10,13 @@ in the experiment's directory ``OUT``, is two files:
   ``policy`` or ``approach``, then ``optimizer`` and ``seed``), ``evaluation`` (1-based),
   the decision by name (an env's controls, e.g. ``O1 .. O4``; a policy's parameters
   ``param_0 ..``; a risk run's ``storm``; ``x_j`` when no name is given), one ``term NAME``
-  column per objective term and one ``constraint NAME`` per constraint proxy, then ``y``,
+  column per objective term, then ``y``,
   ``seconds`` and ``continuity_error``. Columns another run of the table has are ``nan``.
   Floats are written as their shortest round-trip repr and read back exactly; the gzip
   stream has no time stamp, so the same table gives the same bytes.
 - ``OUT/runs.json``: ``{"runs": [...], "invocations": [...]}``. Per run its ``key``, its
   directory ``path`` (relative to ``OUT``), the column names of its ``decision`` (in the order
-  of ``x_0 .. x_{d-1}``), its ``terms`` and ``constraints`` (as its log had them), and its
+  of ``x_0 .. x_{d-1}``), its ``terms`` (as its log had them), and its
   ``run`` (``run.json``), ``result`` (``result.json``, None while unfinished) and
   ``environment`` (``environment.json``, else ``result.json``'s, else None) as plain data.
   ``invocations``: what is known of the commands that made the runs (``command``, the
@@ -100,7 +100,7 @@ def pack(root: str | Path, pattern: str = "runs/*/run.json", keys: Keys = None,
 
     Returns:
         ``(frame, runs)``: the table (``n_evaluations`` rows, runs in key order) and the run
-        records (``key``, ``path``, ``decision``, ``terms``, ``constraints``, ``run``,
+        records (``key``, ``path``, ``decision``, ``terms``, ``run``,
         ``result``, ``environment``).
 
     Raises:
@@ -137,19 +137,15 @@ def _pack_run(root: Path, run_dir: Path, keys: Keys, decision: Decision) -> tupl
     log = run_dir / EvaluationLog.FILE
     header = pd.read_csv(log, nrows=0).columns.tolist() if log.exists() and log.stat().st_size else []
     terms = [c[len("term "):] for c in header if c.startswith("term ")]
-    constraints = [c[len("constraint "):] for c in header if c.startswith("constraint ")]
-    clash = set(names) & (set(key) | {"evaluation", *TAIL} | {f"term {n}" for n in terms}
-                          | {f"constraint {n}" for n in constraints})
+    clash = set(names) & (set(key) | {"evaluation", *TAIL} | {f"term {n}" for n in terms})
     if clash:
         raise ValueError(f"{run_dir}: decision names {sorted(clash)} hit other columns")
-    stored = read_log(log, d, tuple(terms), tuple(constraints)) if header else {}
+    stored = read_log(log, d, tuple(terms)) if header else {}
     rows = [stored[i] for i in sorted(stored)]
     frame = pd.DataFrame({"evaluation": np.array(sorted(stored), dtype=np.int64) + 1})
     X = np.array([r[0] for r in rows], dtype=np.float64).reshape(len(rows), d)
     T = np.array([r[4] for r in rows], dtype=np.float64).reshape(len(rows), len(terms))
-    C = np.array([r[5] for r in rows], dtype=np.float64).reshape(len(rows), len(constraints))
     columns = {**{n: X[:, j] for j, n in enumerate(names)}, **{f"term {n}": T[:, j] for j, n in enumerate(terms)},
-               **{f"constraint {n}": C[:, j] for j, n in enumerate(constraints)},
                "y": np.array([r[1] for r in rows], dtype=np.float64),
                "seconds": np.array([r[2] for r in rows], dtype=np.float64),
                "continuity_error": np.array([r[3] for r in rows], dtype=np.float64)}
@@ -161,7 +157,7 @@ def _pack_run(root: Path, run_dir: Path, keys: Keys, decision: Decision) -> tupl
             raise ValueError(f"{run_dir}: history.csv and evaluations.csv disagree")
     result = _json(run_dir / "result.json")
     environment = _json(run_dir / "environment.json") or (result or {}).get("environment")
-    record = {"key": key, "path": str(path), "decision": names, "terms": terms, "constraints": constraints,
+    record = {"key": key, "path": str(path), "decision": names, "terms": terms,
               "run": run, "result": result, "environment": environment}
     return record, frame
 
@@ -182,9 +178,9 @@ def _concat(frames: list[pd.DataFrame], records: list[dict]) -> pd.DataFrame:
     body: list[str] = []
     for frame in frames:
         body += [c for c in frame.columns if c not in body]
-    decisions = [c for c in body if c != "evaluation" and not c.startswith(("term ", "constraint ")) and c not in TAIL]
+    decisions = [c for c in body if c != "evaluation" and not c.startswith("term ") and c not in TAIL]
     ordered = (["evaluation"] + decisions + [c for c in body if c.startswith("term ")]
-               + [c for c in body if c.startswith("constraint ")] + list(TAIL))
+               + list(TAIL))
     parts = []
     for frame, record in zip(frames, records):
         frame = frame.reindex(columns=ordered)
@@ -291,14 +287,7 @@ def kept(out: str | Path, where: str | Path, key: Mapping[str, Any], decision: S
 
 def rows(experiment: Experiment, key: Mapping[str, Any]) -> pd.DataFrame:
     r"""The rows of one run (:func:`find`'s ``key``) in evaluation order, its own columns only."""
-    record = find(experiment.runs, key)
-    frame = experiment.frame
-    mask = np.ones(len(frame), dtype=bool)
-    for name, value in record["key"].items():
-        mask &= (frame[name] == value).to_numpy()
-    columns = (["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]]
-               + [f"constraint {n}" for n in record["constraints"]] + list(TAIL))
-    return frame.loc[mask, columns].sort_values("evaluation").reset_index(drop=True)
+    return _rows(experiment.frame, find(experiment.runs, key))
 
 
 def read(out: str | Path) -> Experiment:
@@ -351,14 +340,17 @@ def merge(old: tuple[pd.DataFrame, list[dict]], new: tuple[pd.DataFrame, list[di
                      key=lambda r: _sort_key(r["key"]))
     frames = []
     for record in records:
-        frame = new_frame if _ident(record["key"]) in replaced else old_frame
-        mask = np.ones(len(frame), dtype=bool)
-        for name, value in record["key"].items():
-            mask &= (frame[name] == value).to_numpy()
-        columns = (["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]]
-                   + [f"constraint {n}" for n in record["constraints"]] + list(TAIL))
-        frames.append(frame.loc[mask, columns].reset_index(drop=True))
+        frames.append(_rows(new_frame if _ident(record["key"]) in replaced else old_frame, record))
     return _concat(frames, records), records
+
+
+def _rows(frame: pd.DataFrame, record: dict) -> pd.DataFrame:
+    """The rows of ``record``'s run in ``frame``, in evaluation order, its own columns only."""
+    mask = np.ones(len(frame), dtype=bool)
+    for name, value in record["key"].items():
+        mask &= (frame[name] == value).to_numpy()
+    columns = ["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]] + list(TAIL)
+    return frame.loc[mask, columns].sort_values("evaluation").reset_index(drop=True)
 
 
 def _ident(key: Mapping[str, Any]) -> tuple:
@@ -387,19 +379,14 @@ def unpack(out: str | Path, key: Mapping[str, Any], run_dir: str | Path | None =
     experiment = read(out)
     record = find(experiment.runs, key)
     run_dir = out / record["path"] if run_dir is None else Path(run_dir)
-    rows = experiment.frame
-    for name, value in record["key"].items():
-        rows = rows[rows[name] == value]
-    rows = rows.sort_values("evaluation")
-    run = record["run"]
+    rows, run = _rows(experiment.frame, record), record["run"]
     log = EvaluationLog(run_dir, int(run["dim"]), int(run["budget"]), run, resume=False,
-                        term_names=tuple(record["terms"]), constraint_names=tuple(record["constraints"]))
+                        term_names=tuple(record["terms"]))
     try:
         X = rows[record["decision"]].to_numpy(dtype=np.float64)
         T = rows[[f"term {n}" for n in record["terms"]]].to_numpy(dtype=np.float64)
-        C = rows[[f"constraint {n}" for n in record["constraints"]]].to_numpy(dtype=np.float64)
         for k, (e, y, s, c) in enumerate(zip(rows["evaluation"], rows["y"], rows["seconds"], rows["continuity_error"])):
-            log.append(int(e) - 1, X[k], float(y), float(s), float(c), T[k], C[k])
+            log.append(int(e) - 1, X[k], float(y), float(s), float(c), T[k])
     finally:
         log.close()
     where = run_dir / "environment.json"

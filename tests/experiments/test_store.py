@@ -14,12 +14,11 @@ FAST = {"num_restarts": 2, "raw_samples": 32, "mc_samples": 64, "n_init": 3, "pr
 
 
 class Parts:
-    """A plain function that is a known sum of named terms, one of them a penalty with a
-    continuous proxy (a constraint term); it counts its evaluations."""
+    """A plain function that is a known sum of named terms (one of them a penalty); it counts
+    its evaluations."""
 
     name = "parts"
     term_names = ("a", "b", "wall")
-    constraint_names = ("wall",)
 
     def __init__(self):
         self.bounds = torch.tensor([[0.0, 0.0], [1.0, 1.0]], dtype=torch.double)
@@ -30,9 +29,6 @@ class Parts:
         a = 100.0 * (X[:, 0] - 0.72) ** 2
         b = 10.0 * (X[:, 1] - 0.41) ** 2 + np.sin(7 * X[:, 0])
         return np.column_stack([a, b, 1e3 * (X[:, 1] > 0.8)])
-
-    def constraints(self, X):
-        return (np.asarray(X, dtype=np.float64)[:, 1] - 0.8)[:, None]
 
     def __call__(self, X):
         self.calls += len(X)
@@ -58,7 +54,7 @@ def experiment(tmp_path_factory):
 def test_the_table_has_one_row_per_evaluation_with_the_decision_by_name(experiment):
     root, frame, runs = experiment
     assert list(frame.columns) == ["problem", "optimizer", "seed", "evaluation", "O1", "O2", "term a", "term b",
-                                   "term wall", "constraint wall", "y", "seconds", "continuity_error"]
+                                   "term wall", "y", "seconds", "continuity_error"]
     assert [r["key"] for r in runs] == [{"problem": "parts", "optimizer": "bo", "seed": 0},
                                         {"problem": "parts", "optimizer": "random", "seed": 0},
                                         {"problem": "parts", "optimizer": "random", "seed": 1}]
@@ -72,7 +68,7 @@ def test_the_table_has_one_row_per_evaluation_with_the_decision_by_name(experime
         assert np.allclose(rows[["term a", "term b", "term wall"]].sum(axis=1), rows["y"], rtol=1e-12)
         assert record["run"] == json.loads((run_dir / "run.json").read_text())
         assert record["result"] == json.loads((run_dir / "result.json").read_text())
-        assert record["terms"] == ["a", "b", "wall"] and record["constraints"] == ["wall"]
+        assert record["terms"] == ["a", "b", "wall"]
         assert record["environment"] == json.loads((run_dir / "environment.json").read_text())
 
 
@@ -155,7 +151,6 @@ def test_a_scenario_run_keeps_its_link_ids_terms_and_continuity_and_resumes(tmp_
         frame, runs = pack(tmp_path, decision=list(env.controls))
         write(tmp_path, frame, runs)
         assert list(frame.columns[4:6]) == ["1", "2"] and runs[0]["terms"] == list(env.term_names)
-        assert runs[0]["constraints"] == list(env.constraint_names)
         assert np.isfinite(frame["continuity_error"]).all()
         opt = RandomSearch(env, budget=3, seed=0, out=unpack(tmp_path, {"seed": 0}, tmp_path / "fresh"),
                            resume=True, progress=False)
