@@ -51,4 +51,5 @@ $(DOCS_STAMP): $(STAMP)
 	touch $(DOCS_STAMP)
 
 docs: $(DOCS_STAMP)
+	rm -rf docs/api  # generated from the package: stale pages of removed modules go
 	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html

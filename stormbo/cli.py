@@ -1,5 +1,5 @@
 """Command line: ``stormbo COMMAND ...`` (also ``python -m stormbo``). It parses and prints;
-the work is the library's.
+the work is the library's::
 
     stormbo scenarios
     stormbo simulate gamma|PROBLEM.toml --actions 0.34,1,0.21,0.2 [--plot out.png]
@@ -9,14 +9,14 @@ the work is the library's.
     stormbo optimize uncertain-theta --optimizer risk-bo [--risk cvar] [--alpha 0.9] [--n-verify K] --out DIR
     stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
         [--workers K | --scheduler ADDR] --out DIR [OPTIONS OF THE OPTIMIZERS]
+    stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
+               [--risk-budget 100] [--alpha 0.9]
 
 The options of an optimizer are the keywords of its class (``--n-init`` for ``n_init``,
 ``--[no-]composite`` for a bool; :func:`stormbo.optim.options.optimizer_options`), listed by
 ``stormbo optimize --optimizer NAME --help``. The command line parses in two stages: its own
 arguments first (a bad ``--budget`` or ``--seed`` is refused before torch is imported), then
 the options of the optimizers named, whose classes it imports.
-    stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
-               [--risk-budget 100] [--alpha 0.9]
 """
 
 from __future__ import annotations

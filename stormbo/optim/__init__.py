@@ -10,11 +10,11 @@ from stormbo.optim.base import Optimizer
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
 from stormbo.optim.ga import GeneticAlgorithm
 from stormbo.optim.log import ResumeError
-from stormbo.optim.objective import BatchObjective, Objective, TermObjective
+from stormbo.optim.objective import BatchObjective, BlackBox, TermObjective
 from stormbo.optim.random_search import RandomSearch
 from stormbo.optim.registry import OPTIMIZERS, make_optimizer
 
-__all__ = ["OPTIMIZERS", "make_optimizer", "Objective", "BatchObjective", "TermObjective", "Optimizer", "OptimizationResult",
+__all__ = ["OPTIMIZERS", "make_optimizer", "BlackBox", "BatchObjective", "TermObjective", "Optimizer", "OptimizationResult",
            "Evaluations", "ResumeError", "GeneticAlgorithm", "RandomSearch", "BayesianOptimization", "RiskAwareBO"]
 
 #: The names imported on first use (they import torch and BoTorch), and their modules.

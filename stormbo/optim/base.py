@@ -18,7 +18,7 @@ import numpy as np
 
 from stormbo.optim.evaluations import Evaluations, OptimizationResult
 from stormbo.optim.log import environment
-from stormbo.optim.objective import Objective
+from stormbo.optim.objective import BlackBox
 from stormbo.validation import integer, is_integer
 
 
@@ -38,7 +38,7 @@ class Optimizer:
     r"""Base of all optimizers: ``Optimizer(objective, budget, seed, ...).run()``.
 
     Args:
-        objective: An :class:`Objective`: callable ``n x d -> n x 1`` with ``bounds``
+        objective: A :class:`BlackBox`: callable ``n x d -> n x 1`` with ``bounds``
             (``2 x d``); lower is better.
         budget: Number of evaluations, all counted (initial designs included).
         seed: Seed of everything random in the run.
@@ -62,7 +62,7 @@ class Optimizer:
     #: Entries of ``_optimize``'s info that become attributes of the result (e.g. ``risk``).
     result_fields: tuple[str, ...] = ()
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, out: str | Path | None = None,
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, out: str | Path | None = None,
                  resume: bool = False, progress: bool | None = None, initial_X: Any = None):
         if not callable(objective):
             raise TypeError(f"objective must be callable (n x d -> n x 1), got {type(objective).__name__}")

@@ -71,7 +71,7 @@ from stormbo.acquisition.composite import COMPOSITE_ACQUISITIONS, composite_acqu
 from stormbo.models import MODELS, gp_options
 from stormbo.models.composite import fit_terms
 from stormbo.models.utils import jitter_context, torch_threads
-from stormbo.optim.base import Objective, from_unit
+from stormbo.optim.base import BlackBox, from_unit
 from stormbo.optim.bo_base import BOBase
 from stormbo.optim.evaluations import Evaluations, reported_terms
 from stormbo.validation import choice, integer
@@ -170,7 +170,7 @@ class BayesianOptimization(BOBase):
 
     def __init__(
         self,
-        objective: Objective,
+        objective: BlackBox,
         budget: int = 30,
         seed: int = 0,
         n_init: int | None = None,

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch.quasirandom import SobolEngine
 
-from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.base import BlackBox, Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations
 from stormbo.validation import integer
 
@@ -48,7 +48,7 @@ class BOBase(Optimizer):
         **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`Optimizer`.
     """
 
-    def __init__(self, objective: Objective, budget: int, seed: int, *, n_init: int | None, q: int,
+    def __init__(self, objective: BlackBox, budget: int, seed: int, *, n_init: int | None, q: int,
                  num_restarts: int, raw_samples: int, **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
         self.q = integer(q, "q")

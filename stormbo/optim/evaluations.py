@@ -45,7 +45,7 @@ from stormbo.optim.log import EvaluationLog, ResumeError
 from stormbo.progress import Progress
 
 if TYPE_CHECKING:
-    from stormbo.optim.objective import Objective
+    from stormbo.optim.objective import BlackBox
 
 __all__ = ["Evaluations", "OptimizationResult", "reported_terms"]
 
@@ -129,7 +129,7 @@ class Evaluations:
         earlier_budgets: Budgets of the earlier runs that this one extends (ascending).
     """
 
-    def __init__(self, objective: Objective, bounds: np.ndarray, budget: int, out: str | Path | None = None,
+    def __init__(self, objective: BlackBox, bounds: np.ndarray, budget: int, out: str | Path | None = None,
                  resume: bool = False, config: dict | None = None, progress: bool | None = None, name: str = ""):
         self.objective, self.bounds, self.budget = objective, bounds, budget
         d = bounds.shape[1]

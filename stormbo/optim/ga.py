@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from deap import algorithms, base, tools
 
-from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.base import BlackBox, Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations
 from stormbo.validation import choice, integer
 
@@ -111,7 +111,7 @@ class GeneticAlgorithm(Optimizer):
     name = "ga"
     accepts_initial_X = True  # the warm start takes the first places of the initial population
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, preset: str = "real", *,
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, preset: str = "real", *,
                  population: int | None = None, cxpb: float | None = None, mutpb: float | None = None,
                  indpb: float | None = None, tournsize: int | None = None, eta_crossover: float | None = None,
                  eta_mutation: float | None = None, elitist: bool | None = None, deduplicate: bool | None = None,

@@ -1,6 +1,7 @@
-r"""The on-disk record of a run: ``DIR/run.json`` (its settings) and ``DIR/evaluations.csv``
-(one line per evaluation, appended, flushed and synced as soon as it completes: ``evaluation,
-y, seconds, x_0 .. x_{d-1}``, then for an objective made of terms one column per term
+r"""The on-disk record of a run: its settings and its evaluations, as they complete.
+
+``DIR/run.json`` holds the settings, ``DIR/evaluations.csv`` one line per evaluation (appended,
+flushed and synced as soon as it completes: ``evaluation, y, seconds, x_0 .. x_{d-1}``, then for an objective made of terms one column per term
 (``term NAME``: the term's value in that evaluation, e.g. ``term Flooding 1``), then
 ``continuity_error``, SWMM's flow-routing continuity error in percent, ``nan`` for
 objectives that do not report one). A log is resumed only if it has exactly these columns.

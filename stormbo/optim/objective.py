@@ -1,6 +1,6 @@
 r"""What an optimizer needs of the objective it minimizes (lower is better): the protocols.
 
-The objective is anything that follows :class:`Objective`: a callable ``n x d -> n x 1``
+The objective is anything that follows :class:`BlackBox`: a callable ``n x d -> n x 1``
 with ``bounds`` (``2 x d``). Every :class:`~stormbo.envs.SWMMEnv` qualifies, and so does a
 plain function with ``f.bounds = ...``. An objective that also has the method of
 :class:`BatchObjective` (``values(X, callback=...)``, as ``SWMMEnv`` has) gets its
@@ -14,11 +14,11 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Objective", "BatchObjective", "TermObjective"]
+__all__ = ["BlackBox", "BatchObjective", "TermObjective"]
 
 
 @runtime_checkable
-class Objective(Protocol):
+class BlackBox(Protocol):
     r"""What an optimizer needs of the objective (lower is better).
 
     Attributes:
@@ -32,8 +32,8 @@ class Objective(Protocol):
 
 
 @runtime_checkable
-class BatchObjective(Objective, Protocol):
-    r"""An :class:`Objective` that reports each row as soon as it is evaluated."""
+class BatchObjective(BlackBox, Protocol):
+    r"""A :class:`BlackBox` that reports each row as soon as it is evaluated."""
 
     def values(self, X: np.ndarray, callback: Callable[[int, float, float], None] | None = None) -> np.ndarray:
         r"""``n`` performances of ``X`` (``n x d``), calling ``callback(i, value, seconds)``
@@ -41,8 +41,8 @@ class BatchObjective(Objective, Protocol):
 
 
 @runtime_checkable
-class TermObjective(Objective, Protocol):
-    r"""An :class:`Objective` that is a known sum of named terms (e.g. an ``SWMMEnv``).
+class TermObjective(BlackBox, Protocol):
+    r"""A :class:`BlackBox` that is a known sum of named terms (e.g. an ``SWMMEnv``).
 
     Attributes:
         term_names: The ``n_terms`` names of its terms.

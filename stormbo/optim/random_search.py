@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from stormbo.optim.base import Objective, Optimizer, from_unit
+from stormbo.optim.base import BlackBox, Optimizer, from_unit
 from stormbo.optim.evaluations import Evaluations
 from stormbo.validation import integer
 
@@ -25,7 +25,7 @@ class RandomSearch(Optimizer):
 
     name = "random"
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, batch_size: int | None = None,
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, batch_size: int | None = None,
                  **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
         self.batch_size = integer(batch_size, "batch_size", none=True) or self.budget

@@ -35,7 +35,7 @@ class LazyFactory:
 
 Factory = Callable[..., Optimizer]
 
-#: name -> factory(objective, budget, seed, **options); the names of ``stormbo optimize --optimizer``.
+#: name -> ``factory(objective, budget, seed, **options)``; the names of ``stormbo optimize --optimizer``.
 OPTIMIZERS: dict[str, Factory] = {
     "bo": LazyFactory("stormbo.optim.bo", "BayesianOptimization"),
     "ga": LazyFactory("stormbo.optim.ga", "GeneticAlgorithm", preset="real"),

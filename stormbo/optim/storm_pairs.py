@@ -1,5 +1,7 @@
-r"""The evaluation path of risk-aware BO (:class:`~stormbo.optim.risk_bo.RiskAwareBO`): one unit
-of budget is one simulation of a (decision, storm) pair, a row ``(x_0 .. x_{d-1}, storm)``
+r"""The evaluation path of risk-aware BO: (decision, storm) pairs.
+
+In :class:`~stormbo.optim.risk_bo.RiskAwareBO` one unit of budget is one simulation of a
+(decision, storm) pair, a row ``(x_0 .. x_{d-1}, storm)``
 (:class:`StormPairs`); its history names the last column ``storm`` (:class:`PairEvaluations`), and
 its result carries the predicted risk (:class:`RiskResult`). ``evaluations.csv`` records the storm
 as the last ``x_`` column, so a resumed run replays the storms exactly.

@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from stormbo.optim import GeneticAlgorithm, Optimizer, RandomSearch, ResumeError
-from stormbo.optim.objective import BatchObjective, Objective
+from stormbo.optim.objective import BatchObjective, BlackBox
 from stormbo.optim.log import environment, read_log
 from stormbo.scenarios import Theta
 from tests.optim.conftest import BO_FAST, Branin, same_history
@@ -123,7 +123,7 @@ class Reversed:
 
 def test_a_batch_objective_is_persisted_row_by_row_in_completion_order(tmp_path):
     objective = Reversed()
-    assert isinstance(objective, BatchObjective) and isinstance(Branin(), Objective)
+    assert isinstance(objective, BatchObjective) and isinstance(Branin(), BlackBox)
     assert not isinstance(Branin(), BatchObjective) and isinstance(Theta(), BatchObjective)
     result = RandomSearch(objective, budget=6, seed=0, out=tmp_path, progress=False).run()
     assert objective.reported == [5, 4, 3, 2, 1, 0]

@@ -22,7 +22,7 @@ from typing import Any, ContextManager
 
 import numpy as np
 
-from stormbo.optim.base import Objective, Optimizer
+from stormbo.optim.base import BlackBox, Optimizer
 from stormbo.optim.evaluations import Evaluations
 
 __all__ = ["Peer"]
@@ -49,7 +49,7 @@ class Peer(Optimizer):
     #: How to install it.
     install = 'pip install -e ".[peers]"'
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, **kwargs: Any):
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, **kwargs: Any):
         self.require()
         super().__init__(objective, budget, seed, **kwargs)
 

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from importlib.metadata import version
 from typing import Any, Iterator
 
-from stormbo.optim.base import Objective
+from stormbo.optim.base import BlackBox
 from stormbo.optim.evaluations import Evaluations
 from stormbo.optim.peers.base import Peer
 from stormbo.validation import integer
@@ -78,7 +78,7 @@ class TPE(OptunaSampler):
 
     name = "tpe"
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, n_startup: int = 10, **kwargs: Any):
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, n_startup: int = 10, **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
         self.n_startup = integer(n_startup, "n_startup", 0)
 

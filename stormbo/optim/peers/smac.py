@@ -17,7 +17,7 @@ import tempfile
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-from stormbo.optim.base import Objective
+from stormbo.optim.base import BlackBox
 from stormbo.optim.evaluations import Evaluations
 from stormbo.optim.peers.base import Peer
 
@@ -45,7 +45,7 @@ class SMAC(Peer):
     name = "smac"
     package = module = "smac"
 
-    def __init__(self, objective: Objective, budget: int = 30, seed: int = 0, n_init: int | None = None,
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, n_init: int | None = None,
                  **kwargs: Any):
         super().__init__(objective, budget, seed, **kwargs)
         self.n_init = self._n_init(n_init, 1, "n_init (SMAC's initial design)")
