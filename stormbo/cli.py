@@ -347,9 +347,10 @@ def compare_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     print((out / "summary.md").read_text())
     a = evaluations.attrs
-    print(f"{a['runs_submitted']} runs simulated, {a['runs_skipped']} read back from {out / 'runs'}; "
+    print(f"{a['runs_submitted']} runs simulated, {a['runs_skipped']} read back from {out / 'evaluations.csv.gz'}; "
           f"{a['wall_seconds']:.1f} s")
-    print(f"wrote {out / 'evaluations.csv'}, {out / 'summary.csv'}, {out / 'summary.md'}, {out / 'convergence.png'}")
+    print(f"wrote {out / 'evaluations.csv.gz'} and {out / 'runs.json'} (every run), {out / 'summary.csv'}, "
+          f"{out / 'summary.md'}, {out / 'convergence.png'}")
     return 0
 
 
