@@ -37,6 +37,7 @@ from swmm.toolkit import shared_enum, solver
 from stormbo.engine.inp import resolve_inp
 from stormbo.engine.run import run
 from stormbo.scenarios import Beta, Epsilon, Gamma, Zeta
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 ORACLE = Path(__file__).resolve().parents[1] / "tests" / "envs" / "pystorms_oracle.py"
 SCENARIOS = {"gamma": Gamma, "epsilon": Epsilon, "beta": Beta, "zeta": Zeta}
@@ -183,4 +184,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

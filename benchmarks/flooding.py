@@ -29,6 +29,7 @@ from swmm.toolkit import solver
 from stormbo.engine.run import Task, run
 from stormbo.objectives import Objective
 from stormbo.scenarios import Beta, Epsilon, Gamma, Theta
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def timed(task: Task) -> tuple[float, object]:
@@ -79,4 +80,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from stormbo.optim import GeneticAlgorithm
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def _scaled(f, low, high, d):
@@ -88,4 +89,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

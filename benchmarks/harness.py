@@ -11,6 +11,7 @@ import argparse
 import tempfile
 
 from stormbo.experiments import compare
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def main() -> None:
@@ -30,4 +31,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

@@ -18,6 +18,7 @@ import time
 import torch
 
 from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 CASES = [(200, 1), (30, 11)]
 
@@ -65,4 +66,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

@@ -24,6 +24,7 @@ from outcome_transform import samples  # benchmarks/ is on sys.path when run as 
 from stormbo.engine.run import run
 from stormbo.optim.bo import BayesianOptimization
 from stormbo.scenarios import Epsilon, Gamma
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -114,4 +115,5 @@ def run_mean(bo: BayesianOptimization, X: np.ndarray, y: np.ndarray, terms: np.n
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

@@ -26,6 +26,7 @@ from scipy.stats import spearmanr
 from stormbo.models import HomoscedasticGP
 from stormbo.optim.bo import TRANSFORMS
 from stormbo.scenarios import Epsilon, Gamma
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 CACHE = Path(__file__).with_name("cache")
 
@@ -80,4 +81,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

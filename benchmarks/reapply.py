@@ -21,6 +21,7 @@ from swmm.toolkit import solver
 
 from stormbo.engine.run import run
 from stormbo.scenarios import Beta, Gamma
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def main():
@@ -47,4 +48,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

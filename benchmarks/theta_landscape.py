@@ -18,6 +18,7 @@ import argparse
 import numpy as np
 
 from stormbo.scenarios import Theta
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def main() -> None:
@@ -38,4 +39,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()

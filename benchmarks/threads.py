@@ -19,6 +19,7 @@ import numpy as np
 from swmm.toolkit import solver
 
 from stormbo.scenarios import Beta
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def warm() -> int:
@@ -57,4 +58,5 @@ def main():
 
 
 if __name__ == "__main__":
+    print(header())  # the date, machine and command of the figures below
     main()
