@@ -1,9 +1,10 @@
-# stormbo: `make demo` sets up and runs the main job; `make test` sets up and runs the tests.
+# stormbo: `make demo` sets up and runs the main job; `make test` sets up and runs the fast tests,
+# `make test-all` every test (CI; tests/conftest.py says which are slow).
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-fast bench results docs
+.PHONY: setup demo test test-all bench results docs
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -20,11 +21,17 @@ demo: setup
 	$(VENV)/bin/stormbo compare gamma --optimizers bo,ga,random --seeds 3 --budget 30 --out demo
 	$(VENV)/bin/stormbo simulate gamma --actions 0.34,1,0.21,0.2 --plot demo/gamma.png
 
-test: setup
-	$(PY) -m pytest -ra tests
+# extra pytest options, e.g. `make test-all PYTEST_ARGS=--durations=25` (.ci/run)
+PYTEST_ARGS ?=
 
-test-fast: setup
-	$(PY) -m pytest -ra -m "not slow" tests
+# the fast tier: every module and every public behaviour on short simulations, in minutes
+test: setup
+	$(PY) -m pytest -ra -m "not slow" $(PYTEST_ARGS) tests
+
+# everything: the fast tier and the slow one (whole networks against pystorms, Dask processes,
+# the notebooks, the peer optimizers' whole checks)
+test-all: setup
+	$(PY) -m pytest -ra $(PYTEST_ARGS) tests
 
 bench: setup
 	$(PY) benchmarks/envs.py

@@ -18,24 +18,24 @@ import pytest
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
-SLOW = {"03_epsilon.ipynb", "07_closed_loop_control.ipynb"}  # epsilon simulations: about 5 s each
 
 #: Lines of a stderr stream that are a Python warning (``file:line: SomethingWarning: ...``) or a
 #: logged warning (``... - WARNING - ...``).
 WARNING_LINE = re.compile(r"^\S.*:\d+: \w*Warning: |\bWARNING\b")
 
 
-def _params():
-    return [pytest.param(path, id=path.stem, marks=[pytest.mark.slow] if path.name in SLOW else [])
-            for path in NOTEBOOKS]
+@pytest.fixture(params=NOTEBOOKS, ids=lambda path: path.stem)
+def notebook(request) -> Path:
+    """Each notebook in turn (the slow tier: tests/conftest.py)."""
+    return request.param
 
 
 def test_notebooks_exist():
     assert len(NOTEBOOKS) >= 5, f"expected the tutorial notebooks in {NOTEBOOKS_DIR}"
 
 
-@pytest.mark.parametrize("path", _params())
-def test_notebook_runs(path: Path, tmp_path: Path, monkeypatch):
+def test_notebook_runs(notebook: Path, tmp_path: Path, monkeypatch):
+    path = notebook
     monkeypatch.setenv("STORMBO_QUICK", "1")  # inherited by the kernel
     monkeypatch.setenv("OMP_NUM_THREADS", "1")  # one torch thread, as the rest of the suite
     # The one third-party warning pyproject's filterwarnings also ignores: torch >= 2.14

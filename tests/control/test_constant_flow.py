@@ -12,7 +12,7 @@ from stormbo.envs import SWMMEnv
 from stormbo.objectives import FlowExceedance
 from stormbo.scenarios import Epsilon
 from tests.oracles.hand_loop import TWO_BASINS, hand_loop
-from tests.oracles import imports_torch, pystorms_config
+from tests.oracles import cut, epsilon_controller_oracle, imports_torch, pystorms_config
 
 TUNED = json.loads((Path(stormbo.control.__file__).parent / "epsilon_tuned.json").read_text())
 #: The dams' heights (ft) as the authors' scripts hard-code them (evaluate_baseline_controllers.py).
@@ -101,7 +101,16 @@ def test_a_weir_with_a_crest_offset_on_another_network_equals_a_hand_loop(tmp_pa
     assert ours == pytest.approx(expected, rel=1e-9, abs=0.0)
 
 
-@pytest.mark.slow
+def test_epsilon_equals_a_pystorms_loop_running_the_authors_rule_over_its_first_74_hours(tmp_path):
+    short = cut(Epsilon(), 74, tmp_path)  # the TSS load first exceeds 1.075 kg/s after 72.7 h
+    with with_policy(short, "constant-flow") as env:
+        x = env.policy.params_of_heads(TUNED["constant-flow"]["2025-02-20"]["heads"])
+        ours = env(x[None]).item()
+    value, actions = epsilon_controller_oracle("constant-flow", env.policy.heads(x), "--inp", short.run_inp)
+    assert actions == 74 * 12  # every 5 minutes, t = 0 included
+    assert ours > 10.0 and ours == pytest.approx(value, rel=1e-9, abs=0.0)
+
+
 def test_epsilon_equals_a_pystorms_loop_running_the_authors_rule(epsilon_oracle):
     published = TUNED["constant-flow"]["2025-02-20"]
     with with_policy(Epsilon(), "constant-flow", max_workers=0) as env:
@@ -114,7 +123,6 @@ def test_epsilon_equals_a_pystorms_loop_running_the_authors_rule(epsilon_oracle)
     assert ours == pytest.approx(published["reported"]["1.00"], rel=1e-4)
 
 
-@pytest.mark.slow
 def test_the_oracle_reproduces_the_authors_17_9(epsilon_oracle):
     """Their 17.9 (heads of 2025-01-29 x 0.99) came from a script that acted at every routing
     step of each fifth minute; the oracle run so gives their number, which validates it."""

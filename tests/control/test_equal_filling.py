@@ -8,8 +8,9 @@ import pytest
 import stormbo.control
 from stormbo.control import ConstantFlow, EqualFilling, make_policy, with_policy
 from stormbo.control.constant_flow import EPSILON_DAMS
+from stormbo.control.equal_filling import EPSILON_FEEDBACK
 from stormbo.scenarios import Epsilon
-from tests.oracles import pystorms_config
+from tests.oracles import cut, epsilon_controller_oracle, pystorms_config
 
 TUNED = json.loads((Path(stormbo.control.__file__).parent / "epsilon_tuned.json").read_text())
 
@@ -76,7 +77,19 @@ def test_pickles():
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(policy)).act(x, 0.0, state), policy.act(x, 0.0, state))
 
 
-@pytest.mark.slow
+def test_epsilon_equals_a_pystorms_loop_running_the_authors_rule_over_its_first_74_hours(tmp_path):
+    published = TUNED["equal-filling"]["2025-02-20"]
+    short = cut(Epsilon(), 74, tmp_path)  # the TSS load first exceeds 1.075 kg/s after 72.7 h
+    policy = EqualFilling(short.inp, EPSILON_DAMS, feedback=EPSILON_FEEDBACK)  # the copy: the same dams
+    with with_policy(short, policy) as env:
+        x = policy.params_of(published["heads"], published["g"], published["k"])
+        ours = env(x[None]).item()
+    k, g = policy.gains(x)
+    value, actions = epsilon_controller_oracle("equal-filling", [*policy.heads(x), k, g], "--inp", short.run_inp)
+    assert actions == 74 * 12
+    assert ours > 10.0 and ours == pytest.approx(value, rel=1e-9, abs=0.0)
+
+
 def test_epsilon_equals_a_pystorms_loop_running_the_authors_rule(epsilon_oracle):
     published = TUNED["equal-filling"]["2025-02-20"]
     with with_policy(Epsilon(), "equal-filling", max_workers=0) as env:

@@ -1,6 +1,5 @@
 import functools
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -14,8 +13,6 @@ from stormbo.envs import SWMMEnv
 from stormbo.experiments import compare
 from stormbo.optim import GeneticAlgorithm, RandomSearch
 from stormbo.scenarios import Theta
-
-DASK = str(Path(sys.executable).with_name("dask"))
 
 THETA_TOML = (Path(__file__).resolve().parents[2] / "examples" / "theta.toml").read_text()
 
@@ -95,42 +92,15 @@ def test_a_users_own_problem_by_factory_or_file(how, tmp_path):
             assert got.reset_index(drop=True).equals(fresh)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def cluster(tmp_path):
-    """A real Dask cluster: `dask scheduler` and two `dask worker` processes on 127.0.0.1."""
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)]
-    for i in range(2):
-        procs.append(subprocess.Popen([DASK, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                                       "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path))
-    from distributed import Client
-
-    with Client(address, timeout="60s") as client:
-        client.wait_for_workers(2, timeout=120)
-    yield address, procs[1:]
-    for proc in procs[::-1]:
-        proc.kill()
-        proc.wait()
-
-
-def test_an_external_scheduler_and_workers(cluster, tmp_path):
-    address, _ = cluster
+def test_an_external_scheduler_and_workers(dask_processes, tmp_path):
+    address, _ = dask_processes
     evaluations, summary = compare("theta", ["ga", "random"], seeds=3, budget=6, client=address, out=tmp_path)
     keys_once(evaluations, ["ga", "random"], [0, 1, 2], 6)
     assert set(summary["optimizer"]) == {"ga", "random"}
 
 
-def test_a_killed_worker_is_retried_and_resumes(cluster, tmp_path):
-    address, workers = cluster
+def test_a_killed_worker_is_retried_and_resumes(dask_processes, tmp_path):
+    address, workers = dask_processes
     out = tmp_path / "out"
     results = {}
 

@@ -1,6 +1,8 @@
 """Independent oracles of the tests: pystorms' own step loops and the pystorms authors'
 controllers (run in subprocesses: pystorms allows one scenario per process), a hand-written
-loop on ``swmm.toolkit`` (:mod:`tests.oracles.hand_loop`), and pystorms' configurations."""
+loop on ``swmm.toolkit`` (:mod:`tests.oracles.hand_loop`), and pystorms' configurations; and
+:func:`cut`, a scenario on a copy of its network cut to its first hours, on which the fast tier
+runs both sides of a comparison (the slow tier runs the whole networks)."""
 
 import json
 import subprocess
@@ -68,3 +70,22 @@ def epsilon_controller_oracle(controller, params, *options):
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout)
     return result["value"], result["actions"]
+
+
+def cut(env, hours, directory, **options):
+    """``env``'s problem (its policy or controls, fixed links, objective, recordings and name)
+    on a copy of the network it runs that ends ``hours`` after its start, written to
+    ``directory``: what a test runs, and pystorms runs too (``oracle(name, x, short.run_inp)``),
+    in seconds where the whole network takes minutes. ``options`` go to the new env
+    (default: ``max_workers=0``, the simulations in this process)."""
+    from stormbo.engine.inp import resolve_inp, set_end
+    from stormbo.envs import SWMMEnv
+
+    path = Path(directory) / f"{env.name}-{hours:g}h.inp"
+    lines = Path(resolve_inp(env.run_inp)).read_text().splitlines()
+    path.write_text("\n".join(set_end(lines, hours * 60.0)) + "\n")
+    options.setdefault("max_workers", 0)
+    if not env.held:
+        options.setdefault("control_step", env.control_step)
+    return SWMMEnv(path, env.objective, policy=env.policy, fixed=env.fixed or None, record=env.record,
+                   name=env.name, **options)

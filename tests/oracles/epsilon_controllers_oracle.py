@@ -26,7 +26,9 @@ prints a JSON object with ``value`` (pystorms' ``performance()``) and ``actions`
 times the rule acted). Options reproduce the authors' earlier result files:
 ``--every-step`` (their version of 2025-01-29, which never updated the time of the last
 action, so it acted at every routing step of each fifth minute) and ``--floor 0`` (their
-version of 2025-02-20, which clipped equal filling's openings to [0, 1]).
+version of 2025-02-20, which clipped equal filling's openings to [0, 1]). ``--inp PATH`` runs
+a copy of epsilon's network instead of pystorms' own (e.g. one cut to its first days,
+:func:`tests.oracles.cut`).
 """
 
 import argparse
@@ -39,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "envs"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from pystorms_oracle import scenario  # noqa: E402  (pystorms' epsilon on a private copy)
 
 # the authors' dam heights (ft), from their script
@@ -47,11 +49,11 @@ H = np.array([14.7, 9.0, 14.0, 15.5, 15.5, 15.5, 15.5, 12.25, 15.5, 10.5, 11.5])
 DOWNSTREAM = [0, 3, 8]  # ISD001, ISD004, ISD009
 
 
-def run(controller, params, floor=0.09, every_step=False):
+def run(controller, params, floor=0.09, every_step=False, inp=None):
     heads = np.array(params[:11])
     k, g = (params[11], params[12]) if controller == "equal-filling" else (None, None)
     with tempfile.TemporaryDirectory() as tmp:
-        env = scenario("epsilon", tmp)
+        env = scenario("epsilon", tmp, inp)
         sim = env.env.sim
         last = sim.start_time - datetime.timedelta(days=1)
         u = np.ones(11)
@@ -87,12 +89,13 @@ def main():
     parser.add_argument("params")
     parser.add_argument("--floor", type=float, default=0.09)
     parser.add_argument("--every-step", action="store_true")
+    parser.add_argument("--inp", default=None)
     args = parser.parse_args()
     params = [float(p) for p in args.params.split(",")]
     if len(params) != (11 if args.controller == "constant-flow" else 13):
         parser.error(f"{args.controller} takes {11 if args.controller == 'constant-flow' else 13} numbers")
     t0 = time.perf_counter()
-    value, actions = run(args.controller, params, args.floor, args.every_step)
+    value, actions = run(args.controller, params, args.floor, args.every_step, args.inp)
     print(json.dumps({"value": value, "actions": actions, "seconds": time.perf_counter() - t0}))
 
 

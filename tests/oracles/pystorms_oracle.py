@@ -8,7 +8,7 @@ prints a JSON object with ``value``, the objective the reference computes. pysto
 its report next to the network it runs, so the network is copied to a temporary directory
 first: nothing is written into site-packages. A third argument names the ``.inp`` to run
 instead of pystorms' own (a scenario's private copy, e.g. delta's, whose shipped file does
-not load on SWMM 5.2)::
+not load on SWMM 5.2, or a copy cut to its first hours, :func:`tests.oracles.cut`)::
 
     python pystorms_oracle.py delta 0.1,0.2,0.3,0.4,0.5 /tmp/stormbo-copy-xyz/delta.inp
 """
@@ -44,9 +44,9 @@ def pystorms_loop(name, actions, tmp, inp=None):
     return env.performance()
 
 
-def paper_gamma4(actions, tmp):
+def paper_gamma4(actions, tmp, inp=None):
     """The paper's code (kLabUM/BaeOpt, gamma4_baeopt_run.py): its logger and its loss."""
-    env = scenario("gamma", tmp)
+    env = scenario("gamma", tmp, inp)
     env.data_log["depthN"] = {str(i): [] for i in range(1, 5)}
     for i in range(5, 12):
         del env.data_log["flow"][f"O{i}"]
@@ -77,7 +77,7 @@ def main():
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         if name == "gamma4":
-            value = paper_gamma4(actions, tmp)
+            value = paper_gamma4(actions, tmp, inp)
         else:
             value = pystorms_loop(name, actions, tmp, inp)
     print(json.dumps({"value": float(value), "seconds": time.perf_counter() - t0}))

@@ -3,7 +3,7 @@ import pytest
 
 from stormbo.envs import SWMMEnv
 from stormbo.scenarios import Beta
-from tests.oracles import objective_targets, pystorms_config, pystorms_targets
+from tests.oracles import cut, objective_targets, oracle, pystorms_config, pystorms_targets
 
 
 def test_beta_is_pystorms_beta():
@@ -12,8 +12,15 @@ def test_beta_is_pystorms_beta():
     assert objective_targets(env) - {("", "clock")} == pystorms_targets("beta")
 
 
+def test_beta_equals_pystorms_beta_over_its_first_6_hours(tmp_path):
+    x = np.random.default_rng(23).random(3)
+    short = cut(Beta(), 6, tmp_path)
+    assert short.reapply  # P0 held against its start-up/shut-off depths, as pystorms' loop does
+    value = short.values(x)[0]
+    assert value > 1e4  # ten of its nodes flood from 5.9 h on
+    assert value == pytest.approx(oracle("beta", x, short.run_inp), rel=1e-9, abs=0.0)
 
-@pytest.mark.slow
+
 def test_beta_equals_pystorms_beta(pystorms_oracle):
     X = np.random.default_rng(23).random((2, 3))
     with Beta() as env:

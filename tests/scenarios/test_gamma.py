@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from stormbo.scenarios import Gamma, GammaPystorms
-from tests.oracles import objective_targets, pystorms_config, pystorms_targets
+from tests.oracles import cut, objective_targets, oracle, pystorms_config, pystorms_targets
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +24,21 @@ def test_gamma_pystorms_controls_and_reads_what_pystorms_gamma_does():
     env = GammaPystorms()
     assert list(env.controls) == pystorms_config("gamma")["action_space"]
     assert objective_targets(env) == pystorms_targets("gamma")
+
+
+def test_gamma_equals_the_papers_code_over_its_first_12_hours(gamma, tmp_path):
+    X = np.vstack([np.random.default_rng(11).random((1, 4)), [0.34, 1.0, 0.21, 0.2]])
+    short = cut(gamma, 12, tmp_path)  # the storm's 6 hours and 6 of draining
+    ours = short.values(X).tolist()
+    assert min(ours) > 1e3  # the basins are still full at the cut: their final depths count
+    for x, value in zip(X, ours):
+        assert value == pytest.approx(oracle("gamma4", x, short.run_inp), rel=1e-9, abs=0.0)
+
+
+def test_gamma_pystorms_equals_pystorms_gamma_over_its_first_12_hours(tmp_path):
+    x = np.random.default_rng(12).random(11)
+    short = cut(GammaPystorms(), 12, tmp_path)
+    assert short.values(x)[0] == pytest.approx(oracle("gamma", x, short.run_inp), rel=1e-9, abs=0.0)
 
 
 def test_gamma_equals_the_papers_code_on_pystorms_loop(gamma, pystorms_oracle):

@@ -3,7 +3,7 @@ import pytest
 
 from stormbo.objectives import step_lengths
 from stormbo.scenarios import Zeta
-from tests.oracles import objective_targets, pystorms_config, pystorms_targets
+from tests.oracles import cut, objective_targets, oracle, pystorms_config, pystorms_targets
 
 
 def test_zeta_is_pystorms_zeta():
@@ -11,6 +11,13 @@ def test_zeta_is_pystorms_zeta():
     assert list(env.controls) == pystorms_config("zeta")["action_space"]
     assert objective_targets(env) - {("", "clock")} == pystorms_targets("zeta")
 
+
+def test_zeta_equals_pystorms_zeta_over_its_first_20_hours(tmp_path):
+    x = np.random.default_rng(22).random(4)
+    short = cut(Zeta(), 20, tmp_path)
+    value = short.values(x)[0]
+    assert value > 1e4  # its tanks and CSOs overflow from 18.7 h on
+    assert value == pytest.approx(oracle("zeta", x, short.run_inp), rel=1e-9, abs=0.0)
 
 
 def test_zeta_equals_pystorms_zeta(pystorms_oracle):
