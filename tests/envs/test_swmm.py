@@ -13,8 +13,9 @@ import torch
 from stormbo.engine import SimulationError
 from stormbo.engine.inp import resolve_inp
 from stormbo.envs import SWMMEnv
-from stormbo.objectives import Flooding, FlowExceedance, Reading
+from stormbo.objectives import Flooding, FlowExceedance, FlowVolume, Reading
 from stormbo.scenarios import Theta
+from tests.oracles.hand_loop import TWO_BASINS
 
 
 @pytest.fixture(scope="module")
@@ -246,6 +247,61 @@ def test_a_rule_on_a_controlled_link_is_refused_naming_link_and_rule(tmp_path):
         SWMMEnv(inp, ["1", "2"], objective, overridden="ignore")
     assert SWMMEnv(inp, ["2"], objective).reapply is False  # the rule acts on a link left alone
     assert Theta().reapply is False
+
+
+def _pump_volume_hand_loop(inp, pump, setting, reapply):
+    """Volume pumped by ``pump`` (flow x step length, the clock in whole seconds) by a plain loop
+    on the engine: its setting set after swmm_start and, if ``reapply``, before every step."""
+    import datetime
+
+    from swmm.toolkit import shared_enum, solver
+
+    with tempfile.TemporaryDirectory() as tmp:
+        solver.swmm_open(str(inp), os.path.join(tmp, "r.rpt"), os.path.join(tmp, "r.out"))
+        solver.swmm_start(0)
+        link = solver.project_get_index(shared_enum.ObjectType.LINK, pump)
+        start = datetime.datetime(*solver.simulation_get_datetime(shared_enum.TimeProperty.START_DATE))
+        solver.link_set_target_setting(link, setting)
+        volume, before, t = 0.0, 0.0, 1.0
+        while t > 0.0:
+            if reapply:
+                solver.link_set_target_setting(link, setting)
+            t = solver.swmm_step()
+            clock = (datetime.datetime(*solver.simulation_get_current_datetime()) - start).total_seconds()
+            volume += solver.link_get_result(link, shared_enum.LinkResult.FLOW) * (clock - before)
+            before = clock
+        solver.swmm_end()
+        solver.swmm_close()
+    return volume
+
+
+#: The two basins with SU2 drained by a pump that SWMM switches on above 1 ft and off below
+#: 0.5 ft (as beta's P0), 6 cfs at any depth, instead of the weir W1.
+PUMP = """[PUMPS]
+;;Name  From  To  Curve  Status  Startup  Shutoff
+P1      SU2   J1  PC1    OFF     1        0.5
+
+[CURVES]
+;;Name  Type   Depth  Flow
+PC1     PUMP4  0      6
+PC1            8      6
+"""
+
+
+def test_a_pump_with_start_up_and_shut_off_depths_is_held(tmp_path):
+    text = Path(TWO_BASINS).read_text()
+    weir = text[text.index("[WEIRS]"):text.index("[XSECTIONS]")]
+    inp = tmp_path / "pumped.inp"
+    inp.write_text(text.replace(weir, PUMP).replace("W1      RECT_OPEN  4      3      0      0\n", ""))
+    with pytest.raises(ValueError, match=r"pump 'P1' has start-up/shut-off depths 1/0.5 in \[PUMPS\]"):
+        SWMMEnv(inp, ["P1"], FlowVolume("P1"), overridden="refuse")
+    once = [_pump_volume_hand_loop(inp, "P1", s, reapply=False) for s in (0.2, 0.9)]
+    assert once[0] == once[1] > 0.0  # set once, SWMM switches P1 off, then fully on: the setting does nothing
+    with SWMMEnv(inp, ["P1"], FlowVolume("P1"), max_workers=0) as env:  # held by default
+        assert env.reapply
+        ours = env.values(np.array([[0.2], [0.9]])).tolist()
+    hand = [_pump_volume_hand_loop(inp, "P1", s, reapply=True) for s in (0.2, 0.9)]
+    assert ours == pytest.approx(hand, rel=1e-12, abs=0.0) and ours[1] > 2 * ours[0] > 0.0
 
 
 def test_a_held_decision_beats_a_rule_where_held_once_it_did_nothing(tmp_path):
