@@ -31,6 +31,7 @@ SLOW = {
     "epsilon_oracle": "the pystorms authors' controllers on the whole of epsilon (15 days), in a subprocess",
     "dask_processes": "a `dask scheduler` and two `dask worker` processes of their own",
     "notebook": "a tutorial notebook, top to bottom in quick mode, in a kernel of its own",
+    "uncertain_gamma": "uncertain gamma's 20 storms, each a whole gamma run (6.5 days)",
     "peer_check": "a peer optimizer at the budget where it must beat random search (seconds a decision)",
 }
 
@@ -94,6 +95,15 @@ def dask_processes(tmp_path):
         for proc in procs[::-1]:
             proc.kill()
             proc.wait()
+
+
+@pytest.fixture
+def uncertain_gamma():
+    """Uncertain gamma with its default ensemble (20 storms) on two worker processes."""
+    from stormbo.scenarios import UncertainGamma
+
+    with UncertainGamma(max_workers=2) as env:
+        yield env
 
 
 @pytest.fixture(scope="session")

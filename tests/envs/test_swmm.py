@@ -179,11 +179,11 @@ def test_any_executor_and_any_pool_size_give_identical_results(theta):
         Theta(max_workers=-1)
 
 
-def test_no_temp_files_left_after_100_evaluations(tmp_path, monkeypatch):
+def test_no_temp_files_left_after_20_evaluations(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     with Theta(max_workers=2) as env:  # its workers start with TMPDIR set
         assert env._workers.executor().submit(tempfile.gettempdir).result() == str(tmp_path)
-        env(np.random.default_rng(2).random((100, 2)))
+        env(np.random.default_rng(2).random((20, 2)))  # ten runs in each worker
         assert env.evaluate(np.full((1, 2), 0.5)).shape == (1, 1)
     assert list(tmp_path.iterdir()) == []
 

@@ -115,10 +115,19 @@ def _cvar90(z):
     return float(np.sort(z)[-2:].mean())
 
 
-def test_the_design_storms_decision_is_not_the_robust_one():
+def test_the_design_storms_decision_floods_under_the_longest_deepest_storms():
     X = np.array([X_ROBUST, X_NOMINAL])
-    with UncertainGamma(max_workers=2) as env:
+    with UncertainGamma(storms=gamma_storms(20, 0)[[6, 7]], max_workers=2) as env:  # two of the ensemble's 20
         Z = env.evaluate_storms(X)
+    with UncertainGamma(storms=nominal_storm(), max_workers=2) as design:
+        y = design.storm_values(X, 0)
+    assert y[1] < 1e3 < 1e4 < y[0]  # under the design storm the nominal decision is far better,
+    assert Z[1].min() > 1e7 and Z[0].max() < 1e5  # under storms 06 and 07 far worse: it floods, the robust one never
+
+
+def test_the_design_storms_decision_is_not_the_robust_one(uncertain_gamma):
+    X = np.array([X_ROBUST, X_NOMINAL])
+    Z = uncertain_gamma.evaluate_storms(X)
     with UncertainGamma(storms=nominal_storm(), max_workers=2) as design:
         y = design.storm_values(X, 0)
     # under the design storm the nominal decision is far better ...

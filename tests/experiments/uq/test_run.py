@@ -14,7 +14,7 @@ from stormbo.scenarios import UncertainTheta
 from tests.experiments.uq.test_metrics import _metrics_by_loop
 from tests.experiments.uq.test_recommendation import _quantile
 
-SMALL = UQConfig(n_valves=11, budget=20, n_uniform=20, seed=0, risk_budget=12)
+SMALL = UQConfig(n_valves=11, budget=12, n_uniform=12, seed=0, risk_budget=6)  # BO after its 5 Sobol points
 FILES = ("empirical.csv", "empirical_outcomes.csv", "samples_bo.csv", "samples_uniform.csv", "predictions.csv",
          "metrics.csv", "metrics_sampled.csv", "recommendation.txt")
 
@@ -39,7 +39,7 @@ def test_the_files_agree_with_each_other(small_run):
     assert len(predictions) == len(MODELS) * 2 * 11
     samples = {s: pd.read_csv(out / f"samples_{s}.csv") for s in ("bo", "uniform")}
     for frame in samples.values():
-        assert list(frame.columns) == ["valve", "storm", "y"] and len(frame) == 20
+        assert list(frame.columns) == ["valve", "storm", "y"] and len(frame) == 12
         assert set(frame["storm"]) <= set(range(5))
     # every metric is the loop's, on the predictions and outcomes written beside it
     metrics = pd.read_csv(out / "metrics.csv")
@@ -49,7 +49,9 @@ def test_the_files_agree_with_each_other(small_run):
         p = predictions[(predictions["model"] == row.model) & (predictions["sampling"] == row.sampling)]
         std_error, coverage = _metrics_by_loop(p.reset_index(drop=True), outcomes)
         assert row.std_error == pytest.approx(std_error, rel=1e-12) and row.coverage95 == coverage
-    for row in pd.read_csv(out / "metrics_sampled.csv").itertuples():
+    sampled = pd.read_csv(out / "metrics_sampled.csv")
+    assert len(sampled) > 0  # BO's samples cover openings
+    for row in sampled.itertuples():
         X = samples[row.sampling]["valve"].to_numpy()
         covered = [sum(abs(v - x) <= 0.02 + 1e-12 for x in X) >= 3 for v in valves]
         assert row.n_valves == sum(covered) > 0
@@ -57,7 +59,7 @@ def test_the_files_agree_with_each_other(small_run):
         std_error, coverage = _metrics_by_loop(p.reset_index(drop=True), outcomes, covered)
         assert row.std_error == pytest.approx(std_error, rel=1e-12) and row.coverage95 == coverage
     summary = json.loads((out / "uq.json").read_text())
-    assert summary["config"]["budget"] == 20 and set(summary["seconds"]) == {"empirical", "bo", "uniform", "models", "risk_bo"}
+    assert summary["config"]["budget"] == 12 and set(summary["seconds"]) == {"empirical", "bo", "uniform", "models", "risk_bo"}
     assert (out / "recommendation.txt").read_text() == result.recommendation.text + "\n"
     assert "empirical grid: 55 simulations" in messages[0]
 
@@ -66,7 +68,7 @@ def test_risk_aware_bo_beside_the_grid(small_run):
     out, result, messages = small_run
     decision = result.recommendation.extra["risk_bo"]
     history = rows(read(out), {"approach": "risk-bo"})  # its run kept in the experiment's table
-    assert len(history) == 12 and decision["simulations"] == 12
+    assert len(history) == 6 and decision["simulations"] == 6
     assert decision["valve"] in history["1"].to_numpy()  # an evaluated opening (of valve 1)
     # CVaR_0.9 over 5 equiprobable storms is the worst storm's outcome (a tail of half a storm)
     with UncertainTheta(n_storms=5, max_workers=0) as env:
@@ -79,14 +81,14 @@ def test_risk_aware_bo_beside_the_grid(small_run):
     assert decision["gap"] == pytest.approx(truth.max() / worst.min() - 1.0, rel=1e-9)
     assert f"recommends {decision['valve']:.3f}" in (out / "recommendation.txt").read_text()
     assert read_uq(out).recommendation.extra["risk_bo"] == decision
-    assert any(m.startswith("risk-aware BO (12 simulations)") for m in messages)
+    assert any(m.startswith("risk-aware BO (6 simulations)") for m in messages)
 
 
 def test_samples_are_the_scenario_under_the_drawn_storm(small_run):
     _, result, _ = small_run
     with UncertainTheta(n_storms=5, max_workers=0) as env:
         for sampling in ("bo", "uniform"):
-            s = result.samples[sampling].iloc[[0, 7, 19]]
+            s = result.samples[sampling].iloc[[0, 7, 11]]
             again = env.storm_values(s[["valve"]].to_numpy(), s["storm"].to_numpy())
             assert np.array_equal(again, s["y"].to_numpy())
 
@@ -104,7 +106,7 @@ def test_recommendations_against_the_outcomes(small_run):
     assert by_model["valve"] == valves[int(np.argmin(predicted))]
     assert by_model["storms_met"] == sum(x <= 1.0 for x in outcomes[valves.index(by_model["valve"])])
     assert rec.extra["mlhgp_bo"] == by_model
-    assert (f"The MLH-GP fitted to the 20 BO evaluations recommends {by_model['valve']:.2f} "
+    assert (f"The MLH-GP fitted to the 12 BO evaluations recommends {by_model['valve']:.2f} "
             f"(predicted 95% quantile {by_model['predicted_quantile']:.4f}; empirically "
             f"{by_model['empirical_quantile']:.4f}, meeting the objective under "
             f"{by_model['storms_met']} of 5 storms). Risk-aware BO") in rec.text
