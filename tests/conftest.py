@@ -66,6 +66,16 @@ def epsilon_oracle():
     return epsilon_controller_oracle
 
 
+@pytest.fixture(scope="module")
+def dask_client():
+    """A local Dask cluster of one worker process (the fast tier's cluster), shared by a module's tests."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

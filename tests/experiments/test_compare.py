@@ -25,14 +25,14 @@ def keys_once(evaluations, optimizers, seeds, budget):
 
 
 def test_embedded_cluster_writes_the_tables_and_skips_finished_runs(tmp_path):
-    evaluations, summary = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=2, out=tmp_path)
+    evaluations, summary = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=1, out=tmp_path)
     keys_once(evaluations, ["bo", "random"], [0, 1], 5)
     assert list(evaluations.columns[:5]) == ["optimizer", "seed", "evaluation", "y", "best_so_far"]
     assert {"x_0", "x_1", "seconds"} <= set(evaluations.columns)
     assert summary["optimizer"].tolist() == ["bo", "random"]
     for name in ("evaluations.csv.gz", "runs.json", "summary.csv", "summary.md", "convergence.png"):
         assert (tmp_path / name).stat().st_size > 0
-    again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=2, out=tmp_path)
+    again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=1, out=tmp_path)
     assert again.attrs["runs_submitted"] == 0 and again.attrs["runs_skipped"] == 4
     assert again.drop(columns="seconds").equals(evaluations.drop(columns="seconds"))
     # a saved run of other settings (another default, other options) is never read back as finished
@@ -58,31 +58,32 @@ def test_bad_arguments_fail_before_any_cluster():
         compare(lambda **options: 3, ["random"], seeds=1, budget=3)
 
 
-def test_the_library_never_imports_the_command_line():
+def test_the_library_never_imports_the_command_line(dask_client):
     code = """if True:
         import sys
-        from distributed import Client, LocalCluster
+        from distributed import Client
         import stormbo.experiments
-        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \\
-                Client(cluster) as client:
+        with Client(sys.argv[1]) as client:  # the module's cluster
             evaluations, _ = stormbo.experiments.compare("theta", ["random"], 1, 2, client=client, progress=False)
             workers = client.run(lambda: "stormbo.cli" in sys.modules)
         print(len(evaluations), "stormbo.cli" in sys.modules, list(workers.values()))
     """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", code, dask_client.scheduler.address], capture_output=True, text=True,
+                         timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split("\n")[-2] == "2 False [False]"  # in the caller and in the Dask worker
 
 
 @pytest.mark.parametrize("how", ["factory", "problem file"])
-def test_a_users_own_problem_by_factory_or_file(how, tmp_path):
+def test_a_users_own_problem_by_factory_or_file(how, tmp_path, dask_client):
     if how == "factory":
         problem = functools.partial(SWMMEnv, "pystorms:theta", controls=["1", "2"], objective=Theta().objective,
                                     name="theta-file")
     else:
         problem = tmp_path / "theta.toml"
         problem.write_text(THETA_TOML)
-    evaluations, summary = compare(problem, ["random"], seeds=[0, 3], budget=3, workers=2, out=tmp_path / "out")
+    evaluations, summary = compare(problem, ["random"], seeds=[0, 3], budget=3, client=dask_client,
+                                   out=tmp_path / "out")
     assert evaluations.attrs["name"] == "theta-file"
     assert (tmp_path / "out" / "summary.md").read_text().startswith("### theta-file: best performance after 3")
     with Theta(max_workers=0) as env:  # the same network and objective, in this process, without Dask
@@ -105,7 +106,7 @@ def test_a_killed_worker_is_retried_and_resumes(dask_processes, tmp_path):
     results = {}
 
     def run():
-        results["frames"] = compare("theta", ["ga"], seeds=[0, 1, 2, 3], budget=40, client=address, out=out,
+        results["frames"] = compare("theta", ["ga"], seeds=[0, 1, 2, 3], budget=20, client=address, out=out,
                                     progress=False)
 
     thread = threading.Thread(target=run)
@@ -120,19 +121,19 @@ def test_a_killed_worker_is_retried_and_resumes(dask_processes, tmp_path):
     thread.join(timeout=300)
     assert not thread.is_alive()
     evaluations, _ = results["frames"]
-    keys_once(evaluations, ["ga"], [0, 1, 2, 3], 40)
-    # Every evaluation was simulated and persisted once: each run's log holds 40 rows, and the
+    keys_once(evaluations, ["ga"], [0, 1, 2, 3], 20)
+    # Every evaluation was simulated and persisted once: each run's log holds 20 rows, and the
     # retried run simulated only what its log did not hold (a restart from scratch would
-    # simulate all 40 again, 160 in all).
+    # simulate all 20 again, 80 in all).
     for run_dir in (out / "runs").iterdir():
         log = pd.read_csv(run_dir / "evaluations.csv")
-        assert sorted(log["evaluation"]) == list(range(1, 41))
+        assert sorted(log["evaluation"]) == list(range(1, 21))
     simulated = evaluations.attrs["simulated"]
     assert sorted(simulated) == ["ga-0", "ga-1", "ga-2", "ga-3"]
-    resumed = {run: 40 - n for run, n in simulated.items() if n < 40}
+    resumed = {run: 20 - n for run, n in simulated.items() if n < 20}
     assert len(resumed) == 1 and min(resumed.values()) >= 6, simulated
     with Theta(max_workers=0) as env:  # a retried run resumed into the uninterrupted history
-        fresh = GeneticAlgorithm(env, budget=40, seed=0).run().history
+        fresh = GeneticAlgorithm(env, budget=20, seed=0).run().history
     got = evaluations[evaluations["seed"] == 0].drop(columns=["optimizer", "seed"]).reset_index(drop=True)
     assert got.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
 

@@ -35,16 +35,8 @@ def test_best_at_budgets_is_the_best_of_the_first_evaluations():
         best_at_budgets(evaluations, [6])
 
 
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
-        yield client
-
-
-def test_the_experiment_runs_resumes_and_extends(tmp_path, client):
+def test_the_experiment_runs_resumes_and_extends(tmp_path, dask_client):
+    client = dask_client
     out = tmp_path / "control"
     experiments = {"theta": ["static", "depth-rule"]}
     summary = run_experiment(out, experiments, optimizers=["random"], seeds=1, budgets=[1, 2], client=client,
