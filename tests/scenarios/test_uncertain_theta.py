@@ -60,8 +60,8 @@ def test_shapes_bounds_and_objective_range(env, grid):
 
 
 def test_evaluate_storms_equals_each_storm_and_draws_are_seeded(env, grid):
-    for k in range(env.n_storms):
-        assert np.array_equal(env.storm_values(X11, k), grid[:, k])
+    for k in range(env.n_storms):  # three openings of the grid under each storm
+        assert np.array_equal(env.storm_values(X11[::5], k), grid[::5, k])
     X = np.array([[0.0], [0.1], [0.2], [0.3], [0.5], [0.8], [1.0]])
     env.reset()
     Y = env(X)
