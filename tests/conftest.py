@@ -29,10 +29,12 @@ from tests.oracles import epsilon_controller_oracle, oracle
 SLOW = {
     "pystorms_oracle": "pystorms' own step loop on a scenario's whole network, in a subprocess (beta: a minute)",
     "epsilon_oracle": "the pystorms authors' controllers on the whole of epsilon (15 days), in a subprocess",
+    "epsilon": "the Epsilon scenario, 15 days a simulation",
     "dask_processes": "a `dask scheduler` and two `dask worker` processes of their own",
     "notebook": "a tutorial notebook, top to bottom in quick mode, in a kernel of its own",
     "uncertain_gamma": "uncertain gamma's 20 storms, each a whole gamma run (6.5 days)",
     "peer_check": "a peer optimizer at the budget where it must beat random search (seconds a decision)",
+    "every_optimizer": "every optimizer of the registry, the peers' too, run in fresh processes",
 }
 
 
@@ -108,6 +110,15 @@ def dask_processes(tmp_path):
 
 
 @pytest.fixture
+def epsilon():
+    """The Epsilon scenario, its simulations in this process (the fast tier cuts it: :func:`tests.oracles.cut`)."""
+    from stormbo.scenarios import Epsilon
+
+    with Epsilon(max_workers=0) as env:
+        yield env
+
+
+@pytest.fixture
 def uncertain_gamma():
     """Uncertain gamma with its default ensemble (20 storms) on two worker processes."""
     from stormbo.scenarios import UncertainGamma
@@ -123,3 +134,11 @@ def peer_check():
     from tests.optim.peers import check_peer
 
     return check_peer
+
+
+@pytest.fixture(scope="session")
+def every_optimizer():
+    """The names of every optimizer of the registry (:data:`stormbo.optim.OPTIMIZERS`), the peers' included."""
+    from stormbo.optim import OPTIMIZERS
+
+    return sorted(OPTIMIZERS)

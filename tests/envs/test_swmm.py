@@ -15,6 +15,7 @@ from stormbo.engine.inp import resolve_inp
 from stormbo.envs import SWMMEnv
 from stormbo.objectives import Flooding, FlowExceedance, FlowVolume, Reading
 from stormbo.scenarios import Theta
+from tests.oracles import cut
 from tests.oracles.hand_loop import TWO_BASINS
 
 
@@ -374,11 +375,11 @@ def test_re_applying_cannot_beat_a_rule_whose_condition_always_holds(tmp_path):
     assert held[0] == held[1] == pytest.approx(_theta_hand_loop(inp, {"1": 0.5, "2": 0.5}, reapply=False), rel=1e-12)
 
 
-def test_one_simulation_gives_both_the_value_and_its_terms_which_sum_to_env_X_on_gamma_and_theta(theta):
+def test_one_simulation_gives_both_the_value_and_its_terms_which_sum_to_env_X_on_gamma_and_theta(theta, tmp_path):
     from stormbo.objectives import Objective
     from stormbo.scenarios import Gamma
 
-    with Gamma(max_workers=2) as gamma:
+    with cut(Gamma(), 12, tmp_path, max_workers=2) as gamma:  # its storm and 6 hours of draining
         assert gamma.term_names == tuple(f"{kind} {b}" for i in range(1, 5)
                                          for kind, b in (("FlowExceedance", f"O{i}"), ("Flooding", i),
                                                          ("FinalDepth", i)))

@@ -1,7 +1,6 @@
 import subprocess
 import sys
 
-import pytest
 from distributed import Client
 
 from stormbo.experiments.cluster import client_for
@@ -41,10 +40,9 @@ def test_a_given_client_is_returned_as_is_and_left_open():
         assert plugins and all("stormbo-quiet-heartbeat" not in names for names in plugins.values())
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_the_embedded_cluster_has_the_workers_asked_for_and_closes(workers):
-    with client_for(None, workers) as client:
-        assert len(client.scheduler_info()["workers"]) == workers
+def test_the_embedded_cluster_has_the_workers_asked_for_and_closes():
+    with client_for(None, 2) as client:  # (of 1: the heartbeat test's)
+        assert len(client.scheduler_info()["workers"]) == 2
         plugins = client.run(lambda dask_worker: sorted(dask_worker.plugins))
         assert all("stormbo-quiet-heartbeat" in names for names in plugins.values())
     assert client.status == "closed"

@@ -1,6 +1,5 @@
 import functools
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -24,15 +23,15 @@ def keys_once(evaluations, optimizers, seeds, budget):
     assert all(c == list(range(1, budget + 1)) for c in counts)
 
 
-def test_embedded_cluster_writes_the_tables_and_skips_finished_runs(tmp_path):
-    evaluations, summary = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=1, out=tmp_path)
+def test_the_tables_are_written_and_finished_runs_skipped(tmp_path, dask_client):
+    evaluations, summary = compare("theta", ["bo", "random"], seeds=2, budget=5, client=dask_client, out=tmp_path)
     keys_once(evaluations, ["bo", "random"], [0, 1], 5)
     assert list(evaluations.columns[:5]) == ["optimizer", "seed", "evaluation", "y", "best_so_far"]
     assert {"x_0", "x_1", "seconds"} <= set(evaluations.columns)
     assert summary["optimizer"].tolist() == ["bo", "random"]
     for name in ("evaluations.csv.gz", "runs.json", "summary.csv", "summary.md", "convergence.png"):
         assert (tmp_path / name).stat().st_size > 0
-    again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, workers=1, out=tmp_path)
+    again, _ = compare("theta", ["bo", "random"], seeds=2, budget=5, client=dask_client, out=tmp_path)
     assert again.attrs["runs_submitted"] == 0 and again.attrs["runs_skipped"] == 4
     assert again.drop(columns="seconds").equals(evaluations.drop(columns="seconds"))
     # a saved run of other settings (another default, other options) is never read back as finished
@@ -59,19 +58,10 @@ def test_bad_arguments_fail_before_any_cluster():
 
 
 def test_the_library_never_imports_the_command_line(dask_client):
-    code = """if True:
-        import sys
-        from distributed import Client
-        import stormbo.experiments
-        with Client(sys.argv[1]) as client:  # the module's cluster
-            evaluations, _ = stormbo.experiments.compare("theta", ["random"], 1, 2, client=client, progress=False)
-            workers = client.run(lambda: "stormbo.cli" in sys.modules)
-        print(len(evaluations), "stormbo.cli" in sys.modules, list(workers.values()))
-    """
-    out = subprocess.run([sys.executable, "-c", code, dask_client.scheduler.address], capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.split("\n")[-2] == "2 False [False]"  # in the caller and in the Dask worker
+    """Not in a Dask worker that ran the runs (here), nor in the caller: no module of the library
+    imports stormbo.cli, lazy imports included (tests/test_imports.py walks them)."""
+    evaluations, _ = compare("theta", ["random"], 1, 2, client=dask_client, progress=False)
+    assert len(evaluations) == 2 and list(dask_client.run(lambda: "stormbo.cli" in sys.modules).values()) == [False]
 
 
 @pytest.mark.parametrize("how", ["factory", "problem file"])
