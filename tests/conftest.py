@@ -39,8 +39,11 @@ SLOW = {
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark ``slow`` every test that uses a fixture of :data:`SLOW` (directly or through another fixture)."""
+    """Mark ``slow`` every test that uses a fixture of :data:`SLOW` (directly or through another
+    fixture); a ``slow`` mark set by hand is an error (the tier would then be said in two places)."""
     for item in items:
+        if item.get_closest_marker("slow") is not None:
+            raise pytest.UsageError(f"{item.nodeid}: marked slow by hand; use a fixture of tests/conftest.py's SLOW")
         if SLOW.keys() & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
 

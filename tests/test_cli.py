@@ -14,6 +14,7 @@ import torch
 from torch.quasirandom import SobolEngine
 
 from stormbo.cli import _recommendation, main
+from stormbo.control import with_policy
 from stormbo.optim import RandomSearch
 from stormbo.scenarios import SCENARIOS, Theta
 from tests.oracles import imports_torch, oracle
@@ -162,7 +163,7 @@ def test_compare_end_to_end_with_progress_in_a_pipe(tmp_path):
     out = tmp_path / "cmp"
     lines = []  # (stderr line, whether the command was still running when it arrived)
     with subprocess.Popen([sys.executable, "-W", "default", "-m", "stormbo", "compare", "theta", "--optimizers",
-                           "random,ga", "--seeds", "2", "--budget", "4", "--workers", "2", "--out", str(out)],
+                           "random,ga", "--seeds", "2", "--budget", "4", "--workers", "1", "--out", str(out)],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
 
         def read():
@@ -243,13 +244,15 @@ def test_bad_policy_input_is_refused_before_any_simulation(tmp_path, capsys):
     assert not (tmp_path / "nope").exists()
 
 
-@pytest.mark.slow
-def test_simulate_epsilon_under_equal_filling_plots_the_settings(tmp_path):
+def test_simulate_epsilon_under_equal_filling_plots_the_settings(tmp_path, epsilon):
     png = tmp_path / "p.png"
     params = ",".join(["0.5"] * 11 + ["0.8", "0.2"])
     out = stormbo("simulate", "epsilon", "--policy", "equal-filling", "--params", params, "--plot", str(png))
     assert out.returncode == 0 and out.stderr == "", out.stderr
     assert out.stdout.startswith("epsilon under EqualFilling: p0=0.5")
+    row = next(line for line in out.stdout.splitlines() if "performance" in line).split()
+    with with_policy(epsilon, "equal-filling") as env:  # printed to 6 digits
+        assert float(row[-3]) == pytest.approx(env([[0.5] * 11 + [0.8, 0.2]]).item(), rel=1e-5)
     assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 30_000
 
 

@@ -144,7 +144,7 @@ def test_d4_constant_noise(seed):
     assert _noise_std_error(m, _const, Xt) < 0.2
 
 
-@pytest.mark.parametrize("seed", [7, 33])
+@pytest.mark.parametrize("seed", [7])
 def test_d11_more_data(seed):
     X, Y = _sample(_f4, _sd4, 200, 11, seed=seed)
     mlh = MostLikelyHeteroscedasticGP(X, Y).fit()

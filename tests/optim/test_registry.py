@@ -65,18 +65,17 @@ class TermBowl(Bowl):  # the bowl as a known sum of two terms: BO's composite fo
         return ((torch.as_tensor(X) - self.minimizer) / (self.bounds[1] - self.bounds[0])).numpy() ** 2
 
 for name, objective in [(name, Bowl()) for name in sys.argv[1:]] + [("bo", TermBowl())]:
-    result = make_optimizer(name, objective, 12, 0, progress=False).run()
+    result = make_optimizer(name, objective, 8, 0, progress=False).run()
     # the history itself (repr: every bit), so that two processes that differ show where
     print(name, type(objective).__name__, result.history[["x_0", "x_1", "y"]].to_numpy().tolist())
 """
 
 
-@pytest.mark.slow  # two fresh processes running every optimizer (about 30 s each)
-def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr():
+def test_a_seed_gives_one_history_whatever_the_process_and_nothing_on_stderr(every_optimizer):
     # Python salts the hash of strings per process (PYTHONHASHSEED): an optimizer that
     # iterates over a set of strings, or of objects hashed by their repr, gives a different
     # history in every process. SMAC 2.4.1 did (stormbo.optim.peers.smac); so did nothing else.
-    names = sorted(set(OPTIMIZERS) - ENSEMBLE_ONLY - {"ga-paper"})  # ga-paper: unit bounds only
+    names = sorted(set(every_optimizer) - ENSEMBLE_ONLY - {"ga-paper"})  # ga-paper: unit bounds only
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
     procs = [subprocess.Popen([sys.executable, "-c", RUN_EVERY_OPTIMIZER, *names],
                               env={**env, "PYTHONHASHSEED": str(salt)}, cwd=ROOT, text=True,

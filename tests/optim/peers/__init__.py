@@ -39,7 +39,8 @@ def check_peer(name, package, budget, seeds, tmp_path, better=0.25, **options):
       installed version recorded in ``result.info``;
     - a run cut after a third of its evaluations and resumed equals the uninterrupted run of
       the same seed, bit for bit, and nothing on disk is simulated again;
-    - over ``seeds``, its median best is below ``better`` times random search's.
+    - over ``seeds``, its median best is below ``better`` times random search's (``better=None``:
+      not checked, for a budget too small to win).
     """
     runs = []
     for seed in seeds:
@@ -61,6 +62,8 @@ def check_peer(name, package, budget, seeds, tmp_path, better=0.25, **options):
     assert resumed_opt.last_evaluations.n_simulated == budget - cut
     assert same_history(resumed.history, runs[0].history)
 
+    if better is None:
+        return
     random = [RandomSearch(Bowl(), budget, seed, progress=False).run().best_y for seed in seeds]
     best = [run.best_y for run in runs]
     assert np.median(best) < better * np.median(random), (best, random)

@@ -8,12 +8,15 @@ from stormbo.optim.peers.smac import SMAC, default_n_init
 from tests.optim.peers import Bowl, check_peer
 
 
-@pytest.mark.slow  # a few seconds a decision: run in CI (make test), not in make test-fast
-def test_smac_peer(tmp_path, monkeypatch):
+def test_smac_peer_in_four_evaluations(tmp_path):
+    check_peer("smac", "smac", 4, [0], tmp_path, better=None)  # 1 Sobol, then the GP
+
+
+def test_smac_peer(tmp_path, monkeypatch, peer_check):
     monkeypatch.chdir(tmp_path)
     root = logging.getLogger()
     handlers, level = list(root.handlers), root.level
-    check_peer("smac", "smac", 9, [0, 1, 2], tmp_path / "run")  # 2 Sobol (a quarter of 9), then the GP
+    peer_check("smac", "smac", 9, [0, 1, 2], tmp_path / "run")  # 2 Sobol (a quarter of 9), then the GP
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no smac3_output left behind
     assert root.handlers == handlers and root.level == level  # the caller's logging is untouched
 
