@@ -24,14 +24,15 @@ demo: setup
 # extra pytest options, e.g. `make test-all PYTEST_ARGS=--durations=25` (.ci/run)
 PYTEST_ARGS ?=
 
-# the fast tier: every module and every public behaviour on short simulations, in minutes
+# the fast tier: every module and every public behaviour on short simulations, in minutes;
+# one pytest process a core (pytest-xdist)
 test: setup
-	$(PY) -m pytest -ra -m "not slow" $(PYTEST_ARGS) tests
+	$(PY) -m pytest -ra -n auto -m "not slow" $(PYTEST_ARGS) tests
 
 # everything: the fast tier and the slow one (whole networks against pystorms, Dask processes,
 # the notebooks, the peer optimizers' whole checks)
 test-all: setup
-	$(PY) -m pytest -ra $(PYTEST_ARGS) tests
+	$(PY) -m pytest -ra -n auto $(PYTEST_ARGS) tests
 
 bench: setup
 	$(PY) benchmarks/envs.py

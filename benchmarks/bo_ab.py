@@ -119,6 +119,9 @@ def basins_penalty_terms(X: np.ndarray) -> np.ndarray:
     return np.hstack([costs, 1e6 * (flood > 0), np.ones((len(X), 1))])
 
 
+_SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
+
+
 def ackley_plateau(X: np.ndarray) -> np.ndarray:
     """Shifted Ackley in d = 5 (minimum 0 at ``_SHIFT5``, on [-5, 5] scaled to the box), plus
     a flooding-like plateau 1e5 + 1e5 * depth where ``x_0 + x_1 < 0.7`` (about a quarter of

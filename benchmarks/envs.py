@@ -32,12 +32,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from swmm.toolkit import shared_enum, solver
 
 from stormbo.engine.inp import resolve_inp
 from stormbo.engine.run import run
 from stormbo.scenarios import Beta, Epsilon, Gamma, Zeta
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 ORACLE = Path(__file__).resolve().parents[1] / "tests" / "envs" / "pystorms_oracle.py"
 SCENARIOS = {"gamma": Gamma, "epsilon": Epsilon, "beta": Beta, "zeta": Zeta}
@@ -175,8 +175,8 @@ def main():
             rows[name] = per_evaluation(env, name, args.repeats, rng)
     if not args.skip_parallel:
         parallel(max(args.repeats, 2))
-    print(f"\n| | engine alone (no Python per step) | stormbo `run` | stormbo `env(x)` | pystorms' step loop "
-          f"| pystorms / stormbo `env(x)` | stormbo `env(x)` / engine |\n|---|---:|---:|---:|---:|---:|---:|")
+    print("\n| | engine alone (no Python per step) | stormbo `run` | stormbo `env(x)` | pystorms' step loop "
+          "| pystorms / stormbo `env(x)` | stormbo `env(x)` / engine |\n|---|---:|---:|---:|---:|---:|---:|")
     for name, m in rows.items():
         print(f"| {name} | {m['engine alone']:.2f} s | {m['stormbo run']:.2f} s | {m['stormbo env(x)']:.2f} s "
               f"| {m['pystorms loop']:.2f} s | **{m['pystorms loop'] / m['stormbo env(x)']:.1f}x** "

@@ -24,12 +24,12 @@ import os
 import time
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from swmm.toolkit import solver
 
 from stormbo.engine.run import Task, run
 from stormbo.objectives import Objective
 from stormbo.scenarios import Beta, Epsilon, Gamma, Theta
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def timed(task: Task) -> tuple[float, object]:

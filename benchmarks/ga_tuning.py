@@ -15,9 +15,9 @@ import itertools
 
 import numpy as np
 import torch
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 from stormbo.optim import GeneticAlgorithm
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def _scaled(f, low, high, d):

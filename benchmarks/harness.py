@@ -10,8 +10,9 @@ their ratio and whether the two tables are identical (they must be: same seeds).
 import argparse
 import tempfile
 
-from stormbo.experiments import compare
 from machine import header  # benchmarks/ is on sys.path when run as a script
+
+from stormbo.experiments import compare
 
 
 def main() -> None:

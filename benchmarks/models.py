@@ -16,9 +16,9 @@ import statistics
 import time
 
 import torch
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 from stormbo.models import HomoscedasticGP, MostLikelyHeteroscedasticGP
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 CASES = [(200, 1), (30, 11)]
 

@@ -19,12 +19,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from outcome_transform import samples  # benchmarks/ is on sys.path when run as a script
 
 from stormbo.engine.run import run
 from stormbo.optim.bo import BayesianOptimization
 from stormbo.scenarios import Epsilon, Gamma
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from scipy.stats import spearmanr
 
 from stormbo.models import HomoscedasticGP
 from stormbo.optim.bo import TRANSFORMS
 from stormbo.scenarios import Epsilon, Gamma
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 CACHE = Path(__file__).with_name("cache")
 

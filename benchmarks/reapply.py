@@ -17,11 +17,11 @@ import os
 import time
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from swmm.toolkit import solver
 
 from stormbo.engine.run import run
 from stormbo.scenarios import Beta, Gamma
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def main():

@@ -17,7 +17,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from results_sections import (  # benchmarks/ is on sys.path when run as a script
-    RESULTS, control_section, risk_section, save_convergence, tiers, uq_section)
+    RESULTS,
+    control_section,
+    risk_section,
+    save_convergence,
+    tiers,
+    uq_section,
+)
 
 from stormbo.experiments.store import read
 from stormbo.experiments.summary import summarize

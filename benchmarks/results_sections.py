@@ -3,7 +3,6 @@ the storm-ensemble experiment, the closed-loop tables and the risk tables, each 
 from the committed experiments only."""
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -61,8 +60,8 @@ def save(fig, name: str, **options) -> Path:
 def uq_section(root: Path) -> str:
     """The storm-ensemble experiment of ``stormbo uq --out ROOT``: its metrics against the
     targets of the UQ issue, where each sampling covers the grid, and the recommendation."""
-    from stormbo.experiments.uq.figure import plot_uq
     from stormbo.experiments.uq import read_uq
+    from stormbo.experiments.uq.figure import plot_uq
 
     result = read_uq(root)
     m = result.metrics.set_index(["model", "sampling"])

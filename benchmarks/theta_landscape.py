@@ -16,9 +16,9 @@ of suite ``theta-closed-loop``, variant ``static-composite``, seed 1: 0.0409, 0.
 import argparse
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 
 from stormbo.scenarios import Theta
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def main() -> None:

@@ -16,10 +16,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+from machine import header  # benchmarks/ is on sys.path when run as a script
 from swmm.toolkit import solver
 
 from stormbo.scenarios import Beta
-from machine import header  # benchmarks/ is on sys.path when run as a script
 
 
 def warm() -> int:

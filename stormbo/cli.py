@@ -26,6 +26,7 @@ import re
 import sys
 import textwrap
 import warnings
+
 import numpy as np
 
 from stormbo.validation import choice, integer

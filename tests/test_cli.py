@@ -179,7 +179,7 @@ def test_compare_end_to_end_with_progress_in_a_pipe(tmp_path):
     assert lines and all(re.fullmatch(pattern, line) for line, _ in lines), lines
     assert lines[0][1]  # the first progress line came while the runs were going on
     assert re.fullmatch(pattern, lines[-1][0])[1] == "4"
-    evaluations = pd.read_csv(out / "evaluations.csv")
+    evaluations = pd.read_csv(out / "evaluations.csv.gz")
     assert len(evaluations) == 2 * 2 * 4
     best = evaluations.groupby(["optimizer", "seed"])["y"].min()
     shown = dict(part.split(" ") for part in re.fullmatch(pattern, lines[-1][0])[2][2:].split(", "))
@@ -259,17 +259,17 @@ def test_simulate_epsilon_under_equal_filling_plots_the_settings(tmp_path, epsil
 def test_optimize_risk_bo_on_a_storm_ensemble(tmp_path, capsys):
     run = tmp_path / "risk"
     out = stormbo("optimize", "uncertain-theta", "--optimizer", "risk-bo", "--risk", "cvar", "--alpha", "0.9",
-                  "--budget", "7", "--workers", "1", "--out", str(run))
+                  "--n-verify", "2", "--budget", "7", "--workers", "1", "--out", str(run))
     assert out.returncode == 0 and "Warning" not in out.stderr, out.stderr  # stderr: progress lines only
     assert out.stdout.startswith("uncertain-theta, risk-bo, seed 0, 7 simulations")
     result = json.loads((run / "result.json").read_text())
-    assert "lowest predicted cvar among the evaluated decisions): predicted cvar " + f"{result['risk']:.6g}" in out.stdout
+    settings = json.loads((run / "run.json").read_text())
+    assert (settings["risk"], settings["alpha"], settings["n_verify"]) == ("cvar", 0.9, 2)
+    assert ("lowest predicted cvar among the verified decisions (simulated under at least two storms)): "
+            f"predicted cvar {result['risk']:.6g}") in out.stdout
     history = pd.read_csv(run / "history.csv")
     assert len(history) == 7 and history["storm"].between(0, 19).all()
-    verified = stormbo("optimize", "uncertain-theta", "--optimizer", "risk-bo", "--n-verify", "2", "--budget", "7",
-                       "--workers", "1", "--out", str(tmp_path / "verified"))
-    assert verified.returncode == 0 and "among the verified decisions" in verified.stdout, verified.stderr
-    last = pd.read_csv(tmp_path / "verified" / "history.csv")["x_0"]
+    last = history["x_0"]
     assert set(last.iloc[5:]) <= set(last.iloc[:5])  # the last 2 simulate an evaluated decision again
     x = result["recommended_x"][0]
     assert x in set(history["x_0"])  # an evaluated decision

@@ -89,8 +89,8 @@ class Control:
             if not 0.0 <= v <= 1.0:  # NaN too
                 raise PolicyError(f"policy {self.name} set link {link!r} to {v!r} at t = {t:g} s: "
                                   "settings must lie in [0, 1]")
-        for index, v in zip(self.indices, values):
-            set_target(index, v)
+        for i, v in zip(self.indices, values):
+            set_target(i, v)
         self.current = values
         if self.events is not None:
             self.events.append((steps, values))
@@ -114,10 +114,10 @@ class Control:
                     next_time = (now // dt + 1.0) * dt
                     gate = (next_time - 1.0) / 86_400.0
             if held is not None:  # pystorms' loop: every setting again before every step
-                for index, v in held:
-                    set_target(index, v)
-                for index, v in zip(indices, self.current):
-                    set_target(index, v)
+                for i, v in held:
+                    set_target(i, v)
+                for i, v in zip(indices, self.current):
+                    set_target(i, v)
             last = step()
             steps += 1
             return last

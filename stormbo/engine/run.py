@@ -200,8 +200,8 @@ def _reapplying(step, settings):
     set_target = swmm.link_set_target_setting
 
     def reapply_and_step():
-        for index, setting in targets:
-            set_target(index, setting)
+        for i, setting in targets:
+            set_target(i, setting)
         return step()
 
     return reapply_and_step

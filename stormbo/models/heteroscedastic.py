@@ -19,8 +19,8 @@ from botorch.sampling import MCSampler
 from botorch.utils.sampling import manual_seed
 from torch import Tensor
 
-from stormbo.models.homoscedastic import HomoscedasticGP
 from stormbo.models.base import SquaredExponentialGP
+from stormbo.models.homoscedastic import HomoscedasticGP
 from stormbo.models.utils import (
     MIN_NOISE,
     copy_hyperparameters,

@@ -8,7 +8,7 @@ from typing import Mapping
 
 import numpy as np
 
-from stormbo.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Reading, _Timed, step_lengths
+from stormbo.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Reading, _Timed
 from stormbo.objectives.per_step import LoadingExceedance
 
 

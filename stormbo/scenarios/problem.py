@@ -39,9 +39,9 @@ import typing
 from pathlib import Path
 from typing import Any
 
+from stormbo import objectives
 from stormbo.engine.errors import SimulationError
 from stormbo.engine.inp import Network, read_network, resolve_inp
-from stormbo import objectives
 from stormbo.envs.checks import check_reading, check_settable
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.objectives import Term

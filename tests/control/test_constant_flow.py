@@ -11,8 +11,8 @@ from stormbo.control import ConstantFlow, with_policy
 from stormbo.envs import SWMMEnv
 from stormbo.objectives import FlowExceedance
 from stormbo.scenarios import Epsilon
-from tests.oracles.hand_loop import TWO_BASINS, hand_loop
 from tests.oracles import cut, epsilon_controller_oracle, imports_torch, pystorms_config
+from tests.oracles.hand_loop import TWO_BASINS, hand_loop
 
 TUNED = json.loads((Path(stormbo.control.__file__).parent / "epsilon_tuned.json").read_text())
 #: The dams' heights (ft) as the authors' scripts hard-code them (evaluate_baseline_controllers.py).

@@ -7,8 +7,8 @@ from stormbo.control import DepthRule
 from stormbo.engine.inp import resolve_inp
 from stormbo.envs import SWMMEnv
 from stormbo.scenarios import Theta
-from tests.oracles.hand_loop import hand_loop, settings_per_step, storage_max_depth
 from tests.control.test_schedule import READS, theta_objective
+from tests.oracles.hand_loop import hand_loop, settings_per_step, storage_max_depth
 
 THETA = resolve_inp("pystorms:theta")
 

@@ -9,8 +9,8 @@ from stormbo.engine.closed_loop import RunInfo
 from stormbo.engine.errors import PolicyError
 from stormbo.engine.inp import resolve_inp
 from stormbo.envs import SWMMEnv
-from tests.oracles.hand_loop import TWO_BASINS, hand_loop, settings_per_step, storage_max_depth
 from tests.engine.test_policy import OBJECTIVE, READS, Feedback, feedback_rule, two_basins_objective
+from tests.oracles.hand_loop import TWO_BASINS, hand_loop, settings_per_step, storage_max_depth
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ from stormbo.control import Policy, Static
 from stormbo.envs import SWMMEnv
 from stormbo.objectives import FinalDepth, Flooding, FlowExceedance
 from stormbo.scenarios import Theta
-from tests.oracles.hand_loop import TWO_BASINS, hand_loop
 from tests.oracles import imports_torch
+from tests.oracles.hand_loop import TWO_BASINS, hand_loop
 
 OBJECTIVE = FlowExceedance("C1", 8.0) + Flooding("SU1", weight=1e3) + FinalDepth("SU2", above=1.0, weight=10.0)
 

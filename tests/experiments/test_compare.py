@@ -147,21 +147,21 @@ def test_an_embedded_cluster_without_workers_is_an_error_not_a_hang(monkeypatch,
         assert time.monotonic() - t0 < 30
 
 
-def test_a_checkout_of_the_table_alone_reads_back_and_extends_its_runs(tmp_path):
+def test_a_checkout_of_the_table_alone_reads_back_and_extends_its_runs(tmp_path, dask_client):
     """A fresh clone holds an experiment's table only (``evaluations.csv.gz``, ``runs.json``):
     its finished runs are read back, nothing simulated; asked for a larger budget, they resume
     from the table, and the result is the straight run of that budget (random search: the
     same stream; BO: its initial design of 5 at both budgets)."""
-    first, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, workers=2, out=tmp_path / "a", progress=False)
+    first, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, client=dask_client, out=tmp_path / "a", progress=False)
     assert not any((tmp_path / "a" / "runs").iterdir())  # finished runs live in the table only
     clone = tmp_path / "clone"
     clone.mkdir()
     for name in ("evaluations.csv.gz", "runs.json"):
         (clone / name).write_bytes((tmp_path / "a" / name).read_bytes())
-    back, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, workers=2, out=clone, progress=False)
+    back, _ = compare("theta", ["random", "bo"], seeds=1, budget=6, client=dask_client, out=clone, progress=False)
     assert back.attrs["runs_submitted"] == 0
     assert back.drop(columns="seconds").equals(first.drop(columns="seconds"))
-    longer, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, workers=2, out=clone, progress=False)
+    longer, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, client=dask_client, out=clone, progress=False)
     assert longer.attrs["simulated"] == {"random-0": 2, "bo-0": 2}
-    straight, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, workers=2, out=tmp_path / "b", progress=False)
+    straight, _ = compare("theta", ["random", "bo"], seeds=1, budget=8, client=dask_client, out=tmp_path / "b", progress=False)
     assert longer.drop(columns="seconds").equals(straight.drop(columns="seconds"))

@@ -6,11 +6,11 @@ import pandas as pd
 import pytest
 import torch
 
-from stormbo.scenarios import Theta
 from stormbo.experiments.store import TABLE, find, merge, pack, read, unpack, write
 from stormbo.optim import BayesianOptimization, RandomSearch
+from stormbo.scenarios import Theta
 
-FAST = {"num_restarts": 2, "raw_samples": 32, "mc_samples": 64, "n_init": 3, "progress": False}
+FAST = {"num_restarts": 2, "raw_samples": 32, "mc_samples": 64, "n_init": 3, "composite": False, "progress": False}
 
 
 class Parts:

@@ -11,12 +11,12 @@ from linear_operator.settings import cholesky_jitter
 
 from stormbo.models import HomoscedasticGP, ModelFitError
 from stormbo.models.utils import (
-    torch_threads,
     MIN_LENGTHSCALE,
     fit_mll_with_jitter,
     jitter_context,
     make_covar_module,
     make_input_transform,
+    torch_threads,
     validate_test_X,
     validate_train_data,
 )

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 import torch
 
-
 BO_FAST = {"num_restarts": 2, "raw_samples": 32}  # a small acquisition search: tests of the evaluation path
 
 

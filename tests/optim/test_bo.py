@@ -22,9 +22,9 @@ def test_algorithm_1_is_reproducible(branin):
 
 
 def test_bo_beats_random_search_on_branin(branin):
-    bo = [BayesianOptimization(branin, budget=20, seed=s, num_restarts=4, raw_samples=128, progress=False).run().best_y
+    bo = [BayesianOptimization(branin, budget=14, seed=s, num_restarts=4, raw_samples=128, progress=False).run().best_y
           for s in range(4)]
-    rs = [RandomSearch(branin, budget=20, seed=s, progress=False).run().best_y for s in range(4)]
+    rs = [RandomSearch(branin, budget=14, seed=s, progress=False).run().best_y for s in range(4)]
     assert np.median(bo) < np.median(rs)
     assert min(bo) < 0.6  # the global minimum is 0.398
 

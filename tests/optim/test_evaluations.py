@@ -13,8 +13,8 @@ import pytest
 import torch
 
 from stormbo.optim import GeneticAlgorithm, Optimizer, RandomSearch, ResumeError
-from stormbo.optim.objective import BatchObjective, BlackBox
 from stormbo.optim.log import environment, read_log
+from stormbo.optim.objective import BatchObjective, BlackBox
 from stormbo.scenarios import Theta
 from tests.optim.conftest import BO_FAST, Branin, same_history
 

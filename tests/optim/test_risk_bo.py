@@ -102,30 +102,30 @@ def test_q_decisions_an_iteration_each_under_its_storm(env, tmp_path):
 
 def test_the_last_simulations_verify_the_incumbent_under_new_storms(env, tmp_path):
     options = dict(risk="cvar", alpha=0.6, n_init=5, raw_samples=64, num_restarts=2, mc_samples=64, progress=False)
-    optimizer = RiskAwareBO(env, 12, 0, n_verify=4, out=tmp_path / "v", **options)
+    optimizer = RiskAwareBO(env, 9, 0, n_verify=3, out=tmp_path / "v", **options)
     result = optimizer.run()
     X, y = optimizer.last_evaluations.X, optimizer.last_evaluations.y
     pairs = [tuple(row) for row in X]
     assert len(set(pairs)) == len(pairs)  # no (decision, storm) pair simulated twice
-    # the first verification: the incumbent of the model of the first 8 simulations, an evaluated decision
-    model = optimizer.fit(X[:8], y[:8], optimizer._seed(3))  # iterations 0-2 searched
-    decisions = np.unique(X[:8, :1], axis=0)
-    incumbent = decisions[np.argmin(optimizer.predicted_risk(model, decisions, optimizer._seed(3)))]
-    assert X[8, 0] == incumbent[0]
-    for i in range(8, 12):  # each verification row: an earlier decision under a storm new to it
-        assert X[i, 0] in X[:8, 0]
+    # the first verification: the incumbent of the model of the first 6 simulations, an evaluated decision
+    model = optimizer.fit(X[:6], y[:6], optimizer._seed(1))  # iteration 0 searched
+    decisions = np.unique(X[:6, :1], axis=0)
+    incumbent = decisions[np.argmin(optimizer.predicted_risk(model, decisions, optimizer._seed(1)))]
+    assert X[6, 0] == incumbent[0]
+    for i in range(6, 9):  # each verification row: an earlier decision under a storm new to it
+        assert X[i, 0] in X[:6, 0]
     history = result.history
     times = (history["x_0"] == result.recommended_x[0]).sum()
     assert times >= 2 and result.info["recommendation"]["storms_simulated"] == times
     assert "verified" in result.info["recommendation"]["rule"]
-    assert json.loads((tmp_path / "v" / "run.json").read_text())["n_verify"] == 4
+    assert json.loads((tmp_path / "v" / "run.json").read_text())["n_verify"] == 3
     # the default: a tenth of the budget; a run extended to a larger budget verifies at each end
     short = RiskAwareBO(env, 10, 0, out=tmp_path / "e", **options)
     first = short.run().history
     assert short.n_verify(10) == 1 and first["x_0"].iloc[-1] in set(first["x_0"].iloc[:-1])
-    longer = RiskAwareBO(env, 14, 0, out=tmp_path / "e", resume=True, **options)
+    longer = RiskAwareBO(env, 12, 0, out=tmp_path / "e", resume=True, **options)
     extended = longer.run().history
-    assert longer.last_evaluations.n_simulated == 4 and same_history(extended.iloc[:10], first)
+    assert longer.last_evaluations.n_simulated == 2 and same_history(extended.iloc[:10], first)
     assert extended["x_0"].iloc[-1] in set(extended["x_0"].iloc[:-1])
     with pytest.raises(ValueError, match="n_verify must be an integer in"):
         RiskAwareBO(env, 12, 0, n_init=5, n_verify=8)

@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stormbo.engine.inp import resolve_inp
 from stormbo import objectives
+from stormbo.engine.inp import resolve_inp
 from stormbo.envs import SWMMEnv
 from stormbo.objectives import FinalDepth, Flooding, FlowExceedance, LoadingExceedance, Term
 from stormbo.scenarios import ProblemError, Theta, load_problem, make_env

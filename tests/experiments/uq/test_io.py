@@ -6,7 +6,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stormbo.experiments.uq.figure import write_figures
 from stormbo.experiments.uq import (
     UQConfig,
     UQResult,
@@ -21,6 +20,7 @@ from stormbo.experiments.uq import (
     write_table,
     write_uq,
 )
+from stormbo.experiments.uq.figure import write_figures
 from stormbo.scenarios import UncertainTheta
 from stormbo.storms.ensemble import StormEnsemble
 

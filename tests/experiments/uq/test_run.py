@@ -7,8 +7,8 @@ import pytest
 from scipy.stats import norm
 
 from stormbo.cli import main
-from stormbo.experiments.uq import UQConfig, plot_uq, read_table, read_uq, run_uq, valve_grid
 from stormbo.experiments.store import read, rows
+from stormbo.experiments.uq import UQConfig, plot_uq, read_table, read_uq, run_uq, valve_grid
 from stormbo.models import MODELS
 from stormbo.scenarios import UncertainTheta
 from tests.experiments.uq.test_metrics import _metrics_by_loop
