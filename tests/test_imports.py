@@ -104,3 +104,12 @@ def test_imports_go_down_the_layers():
 
 def test_no_module_over_400_lines():
     assert {name: n for name, path in MODULES.items() if (n := len(path.read_text().splitlines())) > 400} == {}
+
+
+def test_star_import_works_for_every_module_that_lists_all():
+    """``from stormbo.X import *`` for every module whose source lists ``__all__``: each name
+    it lists is there (defined, imported, a submodule, or given lazily by ``__getattr__``)."""
+    listing = sorted(name for name, path in MODULES.items() if "__all__" in path.read_text())
+    assert "stormbo.experiments.uq" in listing
+    for name in listing:
+        exec(f"from {name} import *", {})  # an AttributeError or ImportError names the missing one
