@@ -20,7 +20,9 @@ Three steps, each resumable (re-running skips what the experiment's table holds)
   weight says matters most), the storms after which the basins are drained (at most 0.1 ft
   left), and the value under the design storm, written to ``summary.md`` and ``summary.json``.
 
-Simulations run in-process (``max_workers=0``), torch on one thread.
+Simulations run in-process (``max_workers=0``), torch on one thread. Each step takes ``out``
+(default ``results/uncertain-gamma`` under the working directory) and the robust step and the
+report an ensemble ``storms`` (default ``UncertainGamma``'s 20).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from stormbo.experiments.store import RUNS, kept, read
 from stormbo.objectives import FinalDepth, Flooding
 from stormbo.optim import BayesianOptimization
 from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
+from stormbo.storms.ensemble import StormEnsemble
 
 ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
 OUT = ROOT / "results" / "uncertain-gamma"
@@ -92,58 +95,68 @@ def violations_env(term: str, storms=None) -> StormEnsembleEnv:
     return env
 
 
-def _runs(approach: str) -> list[dict]:
+def _runs(approach: str, out: Path = OUT) -> list[dict]:
     """The finished runs of ``approach`` in the experiment's table."""
-    if not (OUT / RUNS).exists():
+    if not (out / RUNS).exists():
         return []
-    return [r for r in read(OUT).runs if r["key"].get("approach") == approach and r["result"] is not None]
+    return [r for r in read(out).runs if r["key"].get("approach") == approach and r["result"] is not None]
 
 
-def run_nominal(seeds: list[int]) -> None:
-    done = {r["key"]["seed"] for r in _runs("nominal-bo")}
+def _ensemble(storms: StormEnsemble | None) -> UncertainGamma:
+    return UncertainGamma(max_workers=0) if storms is None else UncertainGamma(storms=storms, max_workers=0)
+
+
+def run_nominal(seeds: list[int], budget: int = 30, out: Path = OUT) -> None:
+    """BO (default options) on the design storm, each seed of ``seeds`` the table does not hold."""
+    done = {r["key"]["seed"] for r in _runs("nominal-bo", out)}
     for seed in (s for s in seeds if s not in done):
         t0 = time.perf_counter()
         key = {"problem": "uncertain-gamma", "approach": "nominal-bo"}
         with UncertainGamma(storms=nominal_storm(), max_workers=0) as env, \
-                kept(OUT, OUT / f"nominal-bo-{seed}", key, env.decision_names) as out:
-            result = BayesianOptimization(env, budget=30, seed=seed, out=out, resume=True, progress=False).run()
+                kept(out, out / f"nominal-bo-{seed}", key, env.decision_names) as run_dir:
+            result = BayesianOptimization(env, budget=budget, seed=seed, out=run_dir, resume=True,
+                                          progress=False).run()
         print(f"nominal seed {seed}: x {np.round(result.recommended_x, 4).tolist()} y {result.best_y:.6g} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
-def run_robust(budget: int, seed: int) -> None:
+def run_robust(budget: int, seed: int, out: Path = OUT, storms: StormEnsemble | None = None) -> None:
+    """BO (default options) on the ensemble's CVaR_0.9, ``budget`` decisions (resumed from the table)."""
     t0 = time.perf_counter()
     key = {"problem": "uncertain-gamma", "approach": "robust-bo"}
-    with UncertainGamma(max_workers=0) as env, kept(OUT, OUT / "robust-bo", key, env.decision_names) as out:
-        result = BayesianOptimization(EnsembleCVaR(env, OUT / "robust_outcomes.csv"), budget=budget, seed=seed,
-                                      out=out, resume=True, progress=False).run()
+    with _ensemble(storms) as env, kept(out, out / "robust-bo", key, env.decision_names) as run_dir:
+        result = BayesianOptimization(EnsembleCVaR(env, out / "robust_outcomes.csv"), budget=budget, seed=seed,
+                                      out=run_dir, resume=True, progress=False).run()
     print(f"robust: x {np.round(result.best_x, 4).tolist()} CVaR {result.best_y:.6g} "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
-def robust_best() -> tuple[np.ndarray, np.ndarray]:
+def robust_best(out: Path = OUT) -> tuple[np.ndarray, np.ndarray]:
     """The decision of lowest CVaR in ``robust_outcomes.csv`` and its outcomes."""
-    with open(OUT / "robust_outcomes.csv", newline="") as f:
+    with open(out / "robust_outcomes.csv", newline="") as f:
         rows = list(csv.reader(f))[1:]
     values = np.array([[float(v) for v in r] for r in rows])
     best = int(np.argmin(values[:, 4]))
     return values[best, :4], values[best, 5:]
 
 
-def report() -> dict:
+def report(out: Path = OUT, storms: StormEnsemble | None = None) -> dict:
+    """Every decision of the table (the robust one, each nominal seed's) under every storm of
+    ``storms``, written to ``summary.json`` and ``summary.md``; returns the summary."""
     rows = []
-    x_rob, z_rob = robust_best()
-    n_robust = sum(1 for _ in open(OUT / "robust_outcomes.csv")) - 1
+    x_rob, z_rob = robust_best(out)
+    with open(out / "robust_outcomes.csv") as f:
+        n_robust = sum(1 for _ in f) - 1
     decisions = [("robust-bo", None, x_rob)]
-    for run in sorted(_runs("nominal-bo"), key=lambda r: r["key"]["seed"]):
+    for run in sorted(_runs("nominal-bo", out), key=lambda r: r["key"]["seed"]):
         decisions.append(("nominal-bo", run["key"]["seed"], np.array(run["result"]["recommended_x"])))
     X = np.array([x for _, _, x in decisions])
-    with UncertainGamma(max_workers=0) as env:
+    with _ensemble(storms) as env:
         Z = env.evaluate_storms(X)
         names = list(env.storms.names)
-    with violations_env("flooding") as check:
+    with violations_env("flooding", storms) as check:
         V = check.evaluate_storms(X)
-    with violations_env("left") as check:
+    with violations_env("left", storms) as check:
         L = check.evaluate_storms(X)
     with UncertainGamma(storms=nominal_storm(), max_workers=0) as design:
         nominal_values = design.storm_values(X, 0)
@@ -154,10 +167,13 @@ def report() -> dict:
                      "storms_met": int((v == 0).sum()), "flooded_storms": [names[k] for k in np.flatnonzero(v > 0)],
                      "flooded_steps": v.tolist(), "basins_left_wet": left.tolist(),
                      "storms_drained": int((left == 0).sum()), "outcomes": z.tolist()})
-    summary = {"alpha": ALPHA, "n_storms": Z.shape[1], "robust_decisions_searched": n_robust, "rows": rows}
-    (OUT / "summary.json").write_text(json.dumps(summary, indent=1))
-    lines = ["# UncertainGamma: the design-storm decision vs the robust one, over the 20 storms", "",
-             "Empirical CVaR_0.9 over the 20 storms (mean of the worst 2 outcomes; lower is better); *design*: the",
+    n = Z.shape[1]
+    summary = {"alpha": ALPHA, "n_storms": n, "robust_decisions_searched": n_robust, "rows": rows}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    worst = max(1, int(np.ceil((1.0 - ALPHA) * n - 1e-9)))  # the outcomes cvar() averages
+    lines = [f"# UncertainGamma: the design-storm decision vs the robust one, over the {n} storms", "",
+             f"Empirical CVaR_0.9 over the {n} storms (mean of the worst {worst} outcomes; lower is better); "
+             "*design*: the",
              "objective under the design storm (`nominal_storm()`); *met*: storms with no flooding at basins 1..4;",
              "*drained*: storms after which basins 1..4 all hold at most 0.1 ft at the end (gamma's final-depth",
              "term).", "",
@@ -166,11 +182,11 @@ def report() -> dict:
     for r in rows:
         lines.append(f"| {r['approach']} | {'' if r['seed'] is None else r['seed']} | "
                      f"{', '.join(f'{a:.3f}' for a in r['x'])} | {r['cvar']:.4g} | {r['mean']:.4g} | "
-                     f"{r['worst']:.4g} | {r['design_storm']:.4g} | {r['storms_met']}/20 | "
-                     f"{', '.join(s[-2:] for s in r['flooded_storms']) or '-'} | {r['storms_drained']}/20 |")
+                     f"{r['worst']:.4g} | {r['design_storm']:.4g} | {r['storms_met']}/{n} | "
+                     f"{', '.join(s[-2:] for s in r['flooded_storms']) or '-'} | {r['storms_drained']}/{n} |")
     lines += ["", f"robust-bo: BayesianOptimization (default options) on the ensemble's CVaR_0.9, "
-              f"{n_robust} decisions x 20 storms = {20 * n_robust} simulations."]
-    (OUT / "summary.md").write_text("\n".join(lines) + "\n")
+              f"{n_robust} decisions x {n} storms = {n * n_robust} simulations."]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return summary
 
