@@ -36,6 +36,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from stormbo.validation import seed_list
+
 # --- synthetic problems (plain numpy; minimize; bounds [0, 1]^d) ---------------------------
 
 
@@ -342,14 +344,6 @@ def suite_table(out: Path, problems: list[str], variants: list[str], seeds: list
     return "\n".join(lines)
 
 
-def _seeds(text: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out.extend(range(int(lo), int(hi or lo) + 1))
-    return out
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", default="map,composite-mc128")
@@ -359,7 +353,7 @@ def main() -> None:
     parser.add_argument("--out", default="results/ab")
     parser.add_argument("--table-only", action="store_true")
     args = parser.parse_args()
-    variants, problems, seeds = args.variants.split(","), args.problems.split(","), _seeds(args.seeds)
+    variants, problems, seeds = args.variants.split(","), args.problems.split(","), seed_list(args.seeds)
     for name in variants:
         if name not in VARIANTS:
             parser.error(f"unknown variant {name!r}; one of {', '.join(VARIANTS)}")

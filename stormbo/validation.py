@@ -12,6 +12,8 @@ what it must be, before any simulation.
     0.9
     >>> choice("cvar", "risk", ("cvar", "var", "mean", "worst"))
     'cvar'
+    >>> seed_list("0-2,5")
+    [0, 1, 2, 5]
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["choice", "integer", "is_integer", "number"]
+__all__ = ["choice", "integer", "is_integer", "number", "seed_list"]
 
 
 def is_integer(value: Any) -> bool:
@@ -114,3 +116,26 @@ def choice(value: Any, name: str, options: Any) -> Any:
     if allowed:
         return value
     raise ValueError(f"{name} must be one of {', '.join(str(o) for o in options)}, got {value!r}")
+
+
+def seed_list(text: str, name: str = "--seeds") -> list[int]:
+    r"""The seeds a command line names: comma-separated seeds ``a`` and inclusive ranges ``a-b``
+    (``"0-2"``, ``"0,3"``, ``"0-9,20"``), each seed at most once; anything else a ``ValueError``
+    naming ``name``.
+
+    Args:
+        text: The text, e.g. ``"0-2,5"``.
+        name: Its name in the message.
+
+    Returns:
+        The seeds, in the order named.
+    """
+    seeds = []
+    for part in str(text).split(","):
+        lo, dash, hi = part.strip().partition("-")
+        if not (lo.isdigit() and (hi.isdigit() if dash else not hi)) or (dash and int(hi) < int(lo)):
+            raise ValueError(f"{name} must be seeds a and ranges a-b (a <= b) separated by commas, got {text!r}")
+        seeds.extend(range(int(lo), int(hi or lo) + 1))
+    if len(set(seeds)) < len(seeds):
+        raise ValueError(f"{name} names a seed twice: {text!r}")
+    return seeds

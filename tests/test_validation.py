@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from stormbo.validation import choice, integer, is_integer, number
+from stormbo.validation import choice, integer, is_integer, number, seed_list
 
 
 def test_integer_takes_python_and_numpy_integers_in_range_and_names_what_it_refuses():
@@ -45,3 +45,15 @@ def test_choice_names_the_options():
         choice("cvar9", "risk", ("cvar", "var"))
     with pytest.raises(ValueError, match=r"model must be one of gp, got \['gp'\]"):  # unhashable: refused, not a TypeError
         choice(["gp"], "model", {"gp": 1})
+
+
+def test_seed_list_reads_ranges_and_lists_and_refuses_anything_else():
+    """"a-b" is a to b inclusive, "a,b" the list, both mixed; each seed once, in the order named."""
+    assert seed_list("0-2") == [0, 1, 2] and seed_list("0-9") == list(range(10))
+    assert seed_list("0,3") == [0, 3] and seed_list("5") == [5] and seed_list("4-4") == [4]
+    assert seed_list("7,0-2, 10") == [7, 0, 1, 2, 10]
+    for bad in ["", "a", "1-", "-1", "1-2-3", "1,,2", "1.5", "3-1", " - "]:
+        with pytest.raises(ValueError, match="--seeds must be seeds a and ranges a-b"):
+            seed_list(bad)
+    with pytest.raises(ValueError, match="--seeds names a seed twice: '0-2,1'"):
+        seed_list("0-2,1")

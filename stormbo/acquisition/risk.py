@@ -116,7 +116,13 @@ class RiskMeasure(RiskMeasureMCObjective):
 
 
 def transform(y: np.ndarray, name: str) -> np.ndarray:
-    """``Bilog`` (``sign(y) log1p(|y|)``) for ``"log"``, the identity for ``"none"``."""
+    """``Bilog`` (``sign(y) log1p(|y|)``) for ``"log"``, the identity for ``"none"``.
+
+    Three spellings of Bilog stay, each bit-for-bit what its committed runs were made with:
+    BoTorch's ``Bilog`` (``log(|y| + 1)``) in BO's scalar GP, torch's ``log1p`` in composite BO
+    (:func:`stormbo.models.composite.bilog`), numpy's ``log1p`` here. They agree to the last bit
+    or two only: numpy's and torch's ``log1p`` differ in the last bit on 2.4% of 1.1e6 lognormal
+    values, so one spelling would change the histories of the committed runs."""
     return np.sign(y) * np.log1p(np.abs(y)) if name == "log" else np.asarray(y, dtype=np.float64)
 
 

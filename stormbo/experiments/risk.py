@@ -49,6 +49,7 @@ from stormbo.optim import BayesianOptimization
 from stormbo.optim.risk_bo import RiskAwareBO
 from stormbo.scenarios import UncertainTheta
 from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
+from stormbo.validation import seed_list
 
 __all__ = ["run", "run_one", "risk_table", "sims_to_reach", "risk_figure", "read_theta_grid", "TRUTH"]
 
@@ -210,9 +211,9 @@ def risk_figure(frame: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray, run
 
     fig, ax = plt.subplots(figsize=(7.5, 3.4))
     ax.plot(grid, empirical_risk(outcomes), color="0.25", lw=3.5, alpha=0.5,
-            label="empirical CVaR$_{0.9}$ (the 101 x 20 grid)")
+            label=f"empirical CVaR$_{{0.9}}$ (the {len(grid)} x {outcomes.shape[1]} grid)")
     with UncertainTheta(max_workers=0) as env:
-        for k, seed in enumerate(sorted(frame["seed"].unique(), key=str)[:runs]):
+        for k, seed in enumerate(sorted(frame["seed"].unique())[:runs]):
             h = frame[frame.seed == seed].sort_values("evaluation")
             optimizer = RiskAwareBO(env, budget=len(h), seed=0)
             model = optimizer.fit(h[["1", "storm"]].to_numpy(dtype=float), h["y"].to_numpy(), seed=0)
@@ -223,13 +224,6 @@ def risk_figure(frame: pd.DataFrame, grid: np.ndarray, outcomes: np.ndarray, run
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
-
-
-def seeds_of(text: str) -> list[int]:
-    if "-" in text:
-        lo, hi = (int(v) for v in text.split("-"))
-        return list(range(lo, hi + 1))
-    return [int(v) for v in text.split(",")]
 
 
 def main() -> None:
@@ -245,7 +239,7 @@ def main() -> None:
     parser.add_argument("--grid", default="results/uq", help="the uq experiment's directory (theta's grid)")
     args = parser.parse_args()
     approaches = (args.approaches or DEFAULT_APPROACHES[args.scenario]).split(",")
-    truth = run(args.scenario, seeds_of(args.seeds), approaches, args.budget or DEFAULT_BUDGET[args.scenario],
+    truth = run(args.scenario, seed_list(args.seeds), approaches, args.budget or DEFAULT_BUDGET[args.scenario],
                 Path(args.out), args.workers, args.q or DEFAULT_Q[args.scenario], Path(args.grid))
     rows = truth[truth.problem == f"uncertain-{args.scenario}"]
     if args.scenario == "theta":

@@ -42,6 +42,7 @@ from stormbo.objectives import FinalDepth, Flooding
 from stormbo.optim import BayesianOptimization
 from stormbo.scenarios.uncertain_gamma import UncertainGamma, nominal_storm
 from stormbo.storms.ensemble import StormEnsemble
+from stormbo.validation import seed_list
 
 ROOT = Path.cwd()  # results/ and docs/ of the checkout it runs in (make results runs it from the top)
 OUT = ROOT / "results" / "uncertain-gamma"
@@ -254,11 +255,7 @@ def main() -> None:
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     if args.step == "nominal":
-        seeds = []
-        for part in args.seeds.split(","):
-            a, _, b = part.partition("-")
-            seeds.extend(range(int(a), int(b or a) + 1))
-        run_nominal(seeds)
+        run_nominal(seed_list(args.seeds))
     elif args.step == "robust":
         run_robust(args.budget, args.seed)
     elif args.step == "figure":
