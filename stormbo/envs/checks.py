@@ -4,6 +4,7 @@ settings SWMM would override (``[CONTROLS]`` rules, pump start-up/shut-off depth
 
 from __future__ import annotations
 
+import difflib
 import math
 import sys
 from typing import Sequence
@@ -75,10 +76,20 @@ def check_overridden(network, links: Sequence[str], overridden: str | None, wher
     return reapply
 
 
+def did_you_mean(name: str, known, kind: str) -> str:
+    """The end of an unknown-id message: the file's closest ids (:func:`difflib.get_close_matches`),
+    else how many ``kind`` ids it has."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=3, cutoff=0.5)
+    if close:
+        return f"; did you mean {' or '.join(repr(c) for c in close)}?"
+    return f" (it has {len(known)} {kind}s)"
+
+
 def check_settable(network, link: str, where: str):
     kind = network.links.get(link)
     if kind is None:
-        raise ValueError(f"unknown link {link!r}: not in {where}")
+        settable = [k for k, v in network.links.items() if v in SETTABLE]
+        raise ValueError(f"unknown link {link!r}: not in {where}{did_you_mean(link, settable, 'settable link')}")
     if kind not in SETTABLE:
         raise ValueError(f"link {link!r} is a {kind}: only orifices, weirs, pumps and outlets take a setting")
 
@@ -90,7 +101,8 @@ def check_reading(network, reading: Reading, where: str):
     if reading.kind not in QUANTITIES:
         raise ValueError(f"unknown kind {reading.kind!r} in {reading}: use 'link' or 'node'")
     if reading.id not in objects:
-        raise ValueError(f"unknown {reading.kind} {reading.id!r}: not in {where}")
+        raise ValueError(f"unknown {reading.kind} {reading.id!r}: not in {where}"
+                         f"{did_you_mean(reading.id, objects, reading.kind)}")
     if reading.quantity not in QUANTITIES[reading.kind]:
         raise ValueError(
             f"unknown {reading.kind} quantity {reading.quantity!r}; one of {QUANTITIES[reading.kind]}"

@@ -110,12 +110,20 @@ class Term(Objective):
 
     #: Number attributes that may be infinite (e.g. an open-ended band); NaN is refused everywhere.
     may_be_infinite: tuple[str, ...] = ()
+    #: Number attributes that must be >= 0: the objective is minimised, so a negative weight or
+    #: penalty would reward what the term measures (overflow, flooding), and a flow, depth or
+    #: loading threshold below 0 is one no network stays under.
+    non_negative: tuple[str, ...] = ("weight", "penalty", "threshold", "above", "factor")
 
     def __init__(self):
         for key, value in vars(self).items():  # thresholds, weights, penalties: NaN would poison every value
             if isinstance(value, float) and not (math.isfinite(value)
                                                  or key in self.may_be_infinite and not math.isnan(value)):
                 raise ValueError(f"{type(self).__name__}: {key} must be finite, got {value!r}")
+            if key in self.non_negative and isinstance(value, float) and value < 0.0:
+                why = ("the objective is minimised, so a negative one would reward what the term measures"
+                       if key in ("weight", "penalty") else "no value of the series stays under a negative one")
+                raise ValueError(f"{type(self).__name__}: {key} must be >= 0, got {value!r}: {why}")
         super().__init__((self,))
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover

@@ -52,6 +52,8 @@ class FlowVolume(_Timed):
         timing: Step lengths, ``"swmm"`` or ``"pystorms"`` (:func:`step_lengths`).
     """
 
+    non_negative = ()  # the sign of its weight says reward (< 0) or cost
+
     def __init__(self, link: str, weight: float = 1.0, timing: str = "swmm"):
         self.link, self.weight = str(link), _finite("weight", weight)
         self._setup(Reading("link", self.link, "flow"), timing)

@@ -42,7 +42,7 @@ from typing import Any
 from stormbo import objectives
 from stormbo.engine.errors import SimulationError
 from stormbo.engine.inp import Network, read_network, resolve_inp
-from stormbo.envs.checks import check_reading, check_settable
+from stormbo.envs.checks import check_reading, check_settable, did_you_mean
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.objectives import Term
 
@@ -235,13 +235,15 @@ def _term(path: Path, table: str, spec: dict, network: Network, where: str) -> T
     ids = {"link": network.links, "node": network.nodes, "pollutant": network.pollutants}
     for key, known in ids.items():
         if key in kwargs and kwargs[key] not in known:
-            raise ProblemError(path, f"unknown {key} {kwargs[key]!r}: not in {where}", table, key)
+            raise ProblemError(path, f"unknown {key} {kwargs[key]!r}: not in {where}"
+                                     f"{did_you_mean(kwargs[key], known, key)}", table, key)
     try:
         term = cls(**kwargs)
         for reading in term.readings + term.final_readings:
             check_reading(network, reading, where)
     except (TypeError, ValueError) as exc:
-        raise ProblemError(path, str(exc), table) from None
+        named = re.match(rf"{name}: (\w+) must", str(exc))  # a term's own check names its argument
+        raise ProblemError(path, str(exc), table, named[1] if named and named[1] in kwargs else None) from None
     return term
 
 

@@ -128,6 +128,11 @@ FLOW = 'term = "FlowExceedance"\nlink = "8"\nthreshold = 0.5\nweight = 10'
     (_edit('inp = "networks/theta.inp"', "inp = 3"), None, "inp", "expected a path"),
     (_edit('link = "8"', 'link = "C0"'), "objective[1]", "link", "unknown link 'C0': not in theta.inp"),
     (_edit('node = "P2"', 'node = "P9"'), "objective[3]", "node", "unknown node 'P9'"),
+    (_edit('node = "P2"', 'node = "P3"'), "objective[3]", "node",
+     r"unknown node 'P3': not in theta.inp; did you mean 'PJ3' or 'P2' or 'P1'\?"),  # theta.inp's closest ids
+    (_edit("weight = 10", "weight = -10"), "objective[1]", "weight",
+     "weight must be >= 0, got -10.0: the objective is minimised, so a negative one would reward"),
+    (_edit("threshold = 0.5", "threshold = -0.5"), "objective[1]", "threshold", "threshold must be >= 0"),
     (_edit(FLOW, 'term = "LoadingExceedance"\nnode = "P1"\nlink = "8"\npollutant = "TSS"\nthreshold = 1.0'),
      "objective[1]", "pollutant", "unknown pollutant 'TSS'"),
     (_edit("[[objective]]", "fixed = { Z = 1.0 }\n[[objective]]"), "fixed", "Z", "unknown link 'Z'"),
