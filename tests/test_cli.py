@@ -100,7 +100,7 @@ def test_optimize_writes_its_files_resumes_and_extends(tmp_path, capsys, uncontr
     for name in ("history.csv", "result.json", "convergence.png", "evaluations.csv"):
         assert (out / name).stat().st_size > 0
     assert main(args + ["--budget", "4"]) == 1
-    assert "already holds a run" in capsys.readouterr().err
+    assert "already holds a run: resume it (resume=True; on the command line --resume)" in capsys.readouterr().err
     assert main(args + ["--budget", "6", "--resume"]) == 0  # a finished run continues to a larger budget
     assert "6 simulations (2 run now, 4 read back" in capsys.readouterr().out
     longer = pd.read_csv(out / "history.csv")

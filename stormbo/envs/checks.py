@@ -7,7 +7,7 @@ from __future__ import annotations
 import difflib
 import math
 import sys
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -109,6 +109,16 @@ def check_reading(network, reading: Reading, where: str):
         )
     if reading.quantity == "pollutant" and reading.pollutant not in network.pollutants:
         raise ValueError(f"unknown pollutant {reading.pollutant!r}: {where} has {network.pollutants}")
+
+
+def by_name(x: Mapping[str, float], names: Sequence[str], name: str) -> list[float]:
+    """One decision given as ``{name: value}`` as the list over ``names``, or a ``ValueError``
+    naming the names missing or foreign."""
+    missing, foreign = [n for n in names if n not in x], [str(k) for k in x if k not in names]
+    if missing or foreign:
+        raise ValueError(f"{name}: a decision by name takes exactly {list(names)}"
+                         + (f"; missing {missing}" if missing else "") + (f"; unknown {foreign}" if foreign else ""))
+    return [x[n] for n in names]
 
 
 def check_decisions(X, dim: int, controls: Sequence[str] | None, name: str, policy: str) -> np.ndarray:

@@ -18,7 +18,7 @@ import dataclasses
 import os
 from concurrent.futures import Executor
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,6 +28,7 @@ from stormbo.engine.policy import Policy, Static
 from stormbo.engine.pool import Workers, run_tasks
 from stormbo.engine.run import Result, Task, check_inp
 from stormbo.envs.checks import (
+    by_name,
     check_decisions,
     check_fixed,
     check_overridden,
@@ -276,23 +277,24 @@ class SWMMEnv:
         results = self._run([self._task(row) for row in x], executor)
         return np.array([r.terms for r in results], dtype=np.float64).reshape(len(x), len(self.term_names))
 
-    def check(self, X: ArrayLike | torch.Tensor) -> np.ndarray:
-        r"""Validate decisions and return them as an ``n x d`` float64 array.
+    def check(self, X: ArrayLike | torch.Tensor | Mapping[str, float]) -> np.ndarray:
+        r"""Validate decisions (``n x d``, ``d``, or one as ``{name: value}`` over :attr:`decision_names`,
+        e.g. ``{"O1": 0.3, "O2": 1.0}``) and return them as an ``n x d`` float64 array.
 
         Raises:
-            ValueError: naming the problem: rank, width, NaN/inf, or a value outside [0, 1].
+            ValueError: naming the problem: rank, width, NaN/inf, a value outside [0, 1], a name.
         """
-        names = list(self.controls) if self.held else None
-        return check_decisions(X, self.dim, names, self.name, self.policy.name)
+        X = by_name(X, self.decision_names, self.name) if isinstance(X, Mapping) else X
+        return check_decisions(X, self.dim, list(self.controls) if self.held else None, self.name, self.policy.name)
 
     # --- one decision in detail -------------------------------------------------------------
 
-    def simulate(self, x: ArrayLike | None = None) -> pd.DataFrame:
+    def simulate(self, x: ArrayLike | Mapping[str, float] | None = None) -> pd.DataFrame:
         r"""The time series of one decision, for plots.
 
         Args:
-            x: ``d`` settings, or the policy's ``d`` parameters (default None: the
-                uncontrolled network, controls left at the ``.inp``'s own settings).
+            x: ``d`` settings or the policy's ``d`` parameters, by position or name (:meth:`check`);
+                default None: the uncontrolled network (the ``.inp``'s own settings).
 
         Returns:
             A DataFrame indexed by simulation time (one row per routing step), one column
@@ -305,9 +307,7 @@ class SWMMEnv:
         """
         import pandas as pd
 
-        task = Task(self.run_inp, dict(self.fixed), self.objective)
-        if x is not None:
-            task = self._task(self.check(x)[0])
+        task = Task(self.run_inp, dict(self.fixed), self.objective) if x is None else self._task(self.check(x)[0])
         settings = task.settings
         (result,) = self._run([dataclasses.replace(task, record=self.record)], None)
         elapsed = result.series.pop("elapsed")
@@ -348,15 +348,14 @@ class SWMMEnv:
         in absolute value (NaN, unknown, is not flagged)."""
         return bool(abs(flow_routing_error) > self.continuity_threshold)
 
-    def summary(self, x: ArrayLike | None = None) -> pd.Series:
+    def summary(self, x: ArrayLike | Mapping[str, float] | None = None) -> pd.Series:
         r"""Peaks, volumes above the thresholds and flooded volumes of one decision.
 
         Args:
-            x: ``d`` settings (default None: the uncontrolled network).
+            x: ``d`` settings by position or name (:meth:`check`); default None: uncontrolled.
 
         Returns:
-            A float ``pandas.Series``, ``summarize(self, self.simulate(x))`` (see
-            :func:`stormbo.envs.summary.summarize` for its rows).
+            A float ``pandas.Series``, :func:`~stormbo.envs.summary.summarize` of ``self.simulate(x)``.
         """
         return summarize(self, self.simulate(x))
 

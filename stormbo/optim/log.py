@@ -65,7 +65,8 @@ class EvaluationLog:
         record = dict(config)
         if log.exists() or run.exists():
             if not resume:
-                raise ResumeError(f"{out} already holds a run: resume it, or choose another directory")
+                raise ResumeError(f"{out} already holds a run: resume it (resume=True; on the command line "
+                                  f"--resume), or choose another directory")
             saved = json.loads(run.read_text()) if run.exists() else {}
             earlier = [int(b) for b in saved.pop("earlier_budgets", [])]
             saved_budget = saved.pop("budget", None)

@@ -34,3 +34,15 @@ def test_an_unknown_id_names_the_files_closest_ids():
     assert {"P1", "P2", "PJ3"} <= set(nodes)
     with pytest.raises(ValueError, match=r"unknown node 'P3': not in theta.inp; did you mean 'PJ3' or 'P2' or 'P1'\?"):
         SWMMEnv(THETA, ["1"], objective + Flooding("P3"))
+
+
+def test_a_decision_by_link_id_is_the_decision_in_the_controls_order():
+    objective = FlowExceedance("8", 0.5)
+    with SWMMEnv(THETA, ["1", "2"], objective, max_workers=0) as env:
+        assert env.check({"2": 0.7, "1": 0.3}).tolist() == [[0.3, 0.7]]
+        by_id = env.summary({"2": 0.7, "1": 0.3})
+        assert by_id.equals(env.summary([0.3, 0.7]))
+        for bad, message in [({"1": 0.3}, r"missing \['2'\]"), ({"1": 0.3, "2": 0.7, "8": 1.0}, r"unknown \['8'\]"),
+                             ({"1": 0.3, "2": 1.5}, "outside")]:
+            with pytest.raises(ValueError, match=message):
+                env.check(bad)
