@@ -23,15 +23,20 @@ def _check_line(line, frame, column):
     assert np.array_equal(line.get_ydata(), frame[column].to_numpy())
 
 
+def _response(env, x):
+    """As ``stormbo simulate --plot``: the decision's frame, the uncontrolled one, their figure."""
+    with env:
+        controlled, uncontrolled = env.simulate(x), env.simulate(None)
+        return controlled, uncontrolled, plot_response(env, controlled, uncontrolled)
+
+
 def test_plot_response_draws_theta_decisions_depths_and_outflow_against_the_uncontrolled_run():
     """Theta held at (0.3, 0.7): top row the basins' depth columns, second row link 8's flow with
     pystorms' threshold of 0.5 m3/s, each panel the uncontrolled then the controlled frame; the panel
     left over is hidden and the title holds the decision."""
     x = np.array([0.3, 0.7])
-    with Theta(max_workers=0) as env:  # as `stormbo simulate theta --actions 0.3,0.7 --plot`
-        env.check(x)
-        controlled, uncontrolled = env.simulate(x), env.simulate(None)
-        fig = plot_response(env, controlled, uncontrolled)
+    env = Theta(max_workers=0)  # as `stormbo simulate theta --actions 0.3,0.7 --plot`
+    controlled, uncontrolled, fig = _response(env, x)
     try:
         depths = [c for c in controlled.columns if c.startswith("depth ")]
         assert depths == ["depth P1", "depth P2"]
@@ -63,10 +68,7 @@ def test_plot_response_under_a_policy_adds_the_settings_it_set():
     """Theta under the depth rule (``stormbo simulate theta --policy depth-rule --params ...``): a third
     row steps through each ``target`` column, 0 to 1, and the title names the policy."""
     x = np.array([1.0, 0.0, 0.05, 1.0, 0.2, 0.1])  # per link (a, b, h): open below h of full depth, else b
-    with with_policy(make_env("theta", max_workers=0), "depth-rule") as env:
-        env.check(x)
-        controlled, uncontrolled = env.simulate(x), env.simulate(None)
-        fig = plot_response(env, controlled, uncontrolled)
+    controlled, uncontrolled, fig = _response(with_policy(make_env("theta", max_workers=0), "depth-rule"), x)
     try:
         targets = [c for c in controlled.columns if c.startswith("target ")]
         assert targets == ["target 1", "target 2"]

@@ -88,7 +88,7 @@ def violations_env(term: str, storms=None) -> StormEnsembleEnv:
         objective = sum(Flooding(b, weight=0.0, penalty=1.0) for b in basins)
     else:
         objective = sum(FinalDepth(b, above=0.1, weight=0.0, penalty=1.0) for b in basins)
-    ref = UncertainGamma(max_workers=0) if storms is None else UncertainGamma(storms=storms, max_workers=0)
+    ref = _ensemble(storms)
     env = StormEnsembleEnv("pystorms:gamma", controls=list(ref.controls), objective=objective, storms=ref.storms,
                            gages=None, drain_hours=None, fixed=dict(ref.fixed), name=f"uncertain-gamma-{term}",
                            max_workers=0)
@@ -132,22 +132,21 @@ def run_robust(budget: int, seed: int, out: Path = OUT, storms: StormEnsemble | 
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
-def robust_best(out: Path = OUT) -> tuple[np.ndarray, np.ndarray]:
-    """The decision of lowest CVaR in ``robust_outcomes.csv`` and its outcomes."""
+def robust_best(out: Path = OUT) -> tuple[np.ndarray, np.ndarray, int]:
+    """The decision of lowest CVaR in ``robust_outcomes.csv``, its outcomes, and how many
+    decisions the file holds."""
     with open(out / "robust_outcomes.csv", newline="") as f:
         rows = list(csv.reader(f))[1:]
     values = np.array([[float(v) for v in r] for r in rows])
     best = int(np.argmin(values[:, 4]))
-    return values[best, :4], values[best, 5:]
+    return values[best, :4], values[best, 5:], len(values)
 
 
 def report(out: Path = OUT, storms: StormEnsemble | None = None) -> dict:
     """Every decision of the table (the robust one, each nominal seed's) under every storm of
     ``storms``, written to ``summary.json`` and ``summary.md``; returns the summary."""
     rows = []
-    x_rob, z_rob = robust_best(out)
-    with open(out / "robust_outcomes.csv") as f:
-        n_robust = sum(1 for _ in f) - 1
+    x_rob, z_rob, n_robust = robust_best(out)
     decisions = [("robust-bo", None, x_rob)]
     for run in sorted(_runs("nominal-bo", out), key=lambda r: r["key"]["seed"]):
         decisions.append(("nominal-bo", run["key"]["seed"], np.array(run["result"]["recommended_x"])))

@@ -57,9 +57,9 @@ def test_the_robust_search_logs_each_decisions_outcomes_and_their_cvar(experimen
     assert np.array_equal(logged[:, 4], logged[:, 5:].max(axis=1))  # CVaR_0.9 of two storms: the worse
     run = rows(read(out), {"approach": "robust-bo"})
     assert np.array_equal(run["y"].to_numpy(), logged[:, 4])
-    x, z = ug.robust_best(out)
+    x, z, n = ug.robust_best(out)
     best = int(np.argmin(logged[:, 4]))
-    assert np.array_equal(x, logged[best, :4]) and np.array_equal(z, logged[best, 5:])
+    assert np.array_equal(x, logged[best, :4]) and np.array_equal(z, logged[best, 5:]) and n == len(logged)
 
 
 def test_the_report_puts_both_decisions_under_every_storm(experiment):
