@@ -67,7 +67,7 @@ def test_simulate_compares_with_uncontrolled_and_plots(problem, tmp_path, uncont
         match = re.fullmatch(r"  (.+?)\s+(\S+)\s+(\S+)\s*([+-][0-9.]+%)?", line)
         if match and not line.startswith("  plot:"):
             rows[match[1]] = (float(match[2]), float(match[3]), match[4])
-    controlled, uncontrolled, change = rows["performance (lower is better)"]
+    controlled, uncontrolled, change = rows["performance (penalty; lower is better)"]
     assert controlled == pytest.approx(oracle("theta", [0.4, 0.6]), rel=1e-5)  # printed to 6 digits
     assert uncontrolled == pytest.approx(uncontrolled_theta, rel=1e-5)
     assert change == f"{100 * (controlled - uncontrolled) / uncontrolled:+.2f}%"

@@ -80,6 +80,16 @@ class Network:
         return "ft" if self.flow_units in ("CFS", "GPM", "MGD") else "m"
 
     @property
+    def volume_unit(self) -> str:
+        """``"ft3"`` for US flow units, ``"m3"`` for SI ones."""
+        return "ft3" if self.length_units == "ft" else "m3"
+
+    @property
+    def flow_code(self) -> int:
+        """SWMM's code of the flow units (``stormbo.objectives.units.CODES``)."""
+        return ("CFS", "GPM", "MGD", "CMS", "LPS", "MLD").index(self.flow_units)
+
+    @property
     def m3_per_s(self) -> float:
         """Cubic metres per second in one flow unit."""
         return _M3_PER_S[self.flow_units]

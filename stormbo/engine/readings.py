@@ -14,7 +14,7 @@ from swmm.toolkit import shared_enum, solver
 
 from stormbo.objectives import Reading
 
-__all__ = ["QUANTITIES", "LINK", "NODE", "POLLUT", "swmm", "index", "getter"]
+__all__ = ["QUANTITIES", "LINK", "NODE", "POLLUT", "swmm", "flooded", "index", "getter"]
 
 #: The engine's C functions themselves (``swmm.toolkit.solver._solver``).
 swmm = solver._solver
@@ -35,7 +35,21 @@ _RESULT = {
 _NODE_STATS = {"peak_depth": "maxDepth", "flood_volume": "volFlooded"}
 QUANTITIES = {kind: sorted(q for k, q in _RESULT if k == kind) for kind in ("link", "node")}
 QUANTITIES["node"] = sorted(QUANTITIES["node"] + ["pollutant", "flood_depth", *_NODE_STATS])
-QUANTITIES["system"] = ["clock"]  # seconds since the start (objectives.CLOCK), read only if asked
+#: The system: seconds since the start (objectives.CLOCK), SWMM's code of the flow units
+#: (objectives.FLOW_UNITS) and the volume flooded at all nodes so far (objectives.SystemFlooding).
+QUANTITIES["system"] = ["clock", "flood_volume", "flow_units"]
+
+
+def flooded() -> dict[str, float]:
+    """``{node id: volume}`` of every node that has flooded so far in the running engine, in
+    the model's volume unit (SWMM's ``node_get_stats``: its report's Node Flooding Summary)."""
+    stats, name = swmm.node_get_stats, swmm.project_get_id
+    out = {}
+    for i in range(swmm.project_get_count(NODE)):
+        volume = float(stats(i).volFlooded)
+        if volume > 0.0:
+            out[name(NODE, i)] = volume
+    return out
 
 
 def index(kind: int, name: str) -> int:
@@ -45,6 +59,11 @@ def index(kind: int, name: str) -> int:
 
 def getter(reading: Reading) -> Callable[[], float]:
     """A zero-argument function reading ``reading``'s current value from the running engine."""
+    if reading.kind == "system" and reading.quantity == "flow_units":
+        code = float(swmm.simulation_get_unit(shared_enum.UnitProperty.FLOW_UNIT.value))
+        return lambda: code
+    if reading.kind == "system" and reading.quantity == "flood_volume":
+        return lambda: float(sum(flooded().values()))
     if reading.kind == "system":  # the clock, in whole seconds as SWMM's date-time gives it
         now, to_date = swmm.simulation_get_current_datetime, datetime.datetime
         start = to_date(*swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value))

@@ -33,7 +33,7 @@ from swmm.toolkit import shared_enum
 from stormbo.engine.closed_loop import Control
 from stormbo.engine.errors import PolicyError, SimulationError
 from stormbo.engine.inp import resolve_inp
-from stormbo.engine.readings import LINK, getter, index, swmm
+from stormbo.engine.readings import LINK, flooded, getter, index, swmm
 from stormbo.objectives import Objective, Reading
 
 __all__ = ["CONTINUITY", "Result", "Task", "check_inp", "run"]
@@ -93,6 +93,9 @@ class Result:
         terms: ``n_terms`` float64 array, the value of each term of the objective (in the
             order of ``objective.terms``, named by ``objective.term_names``) from the same
             run; ``value`` is their sum (``Objective.total``). None without an objective.
+        final: ``{reading: value}`` of the objective's final readings (read once after the run).
+        flooded: ``{node id: volume}`` of every node that flooded during the run, in the
+            model's volume unit (SWMM's node statistics, as its Node Flooding Summary).
     """
 
     value: float | None
@@ -103,6 +106,8 @@ class Result:
     continuity: dict = field(default_factory=dict)
     warnings: list | None = None
     terms: np.ndarray | None = None
+    flooded: dict = field(default_factory=dict)
+    final: dict = field(default_factory=dict)
 
     @property
     def flow_routing_error(self) -> float:
@@ -128,7 +133,7 @@ def run(task: Task) -> Result:
     record = list(task.record)
     reads = list(dict.fromkeys(step_reads + record))
     with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
-        series, final, steps, elapsed, start, continuity, warnings = _simulate(
+        series, final, steps, elapsed, start, continuity, warnings, flooding = _simulate(
             task, reads, final_reads, tmp, with_time=bool(record)
         )
     value = terms = None
@@ -140,7 +145,7 @@ def run(task: Task) -> Result:
     if record:
         out.update({k: v for k, v in series.items() if isinstance(k, str)})  # a policy's "target LINK"
         out["elapsed"] = elapsed
-    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms)
+    return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms, flooding, final)
 
 
 def _simulate(task, reads, final_reads, tmp, with_time):
@@ -175,6 +180,7 @@ def _simulate(task, reads, final_reads, tmp, with_time):
             if t <= 0.0:
                 break
         final = {r: getter(r)() for r in final_reads}
+        flooding = flooded()
         start = list(swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value)) if with_time else None
         swmm.swmm_end()
         continuity = dict(zip(CONTINUITY, swmm.swmm_get_mass_balance()))  # computed by swmm_end
@@ -192,7 +198,7 @@ def _simulate(task, reads, final_reads, tmp, with_time):
     if control is not None and with_time:
         series.update(control.targets(steps))
     elapsed = np.frombuffer(times, dtype=np.float64)
-    return series, final, steps, elapsed, start, continuity, warnings
+    return series, final, steps, elapsed, start, continuity, warnings, flooding
 
 
 def _reapplying(step, settings):

@@ -36,19 +36,20 @@ from stormbo.envs.checks import (
     check_reading,
     check_settable,
 )
-from stormbo.envs.summary import summarize
+from stormbo.envs.decision import OneDecision
+from stormbo.envs.summary import flooding_outside
 from stormbo.objectives import Objective, Reading
+from stormbo.objectives.units import SYSTEMS
 from stormbo.validation import integer
 
 if TYPE_CHECKING:  # pragma: no cover
-    import pandas as pd
     import torch
 
 #: ``callback(row, value, seconds)``, called as each simulation of a batch finishes.
 Callback = Callable[[int, float, float], None]
 
 
-class SWMMEnv:
+class SWMMEnv(OneDecision):
     r"""Any SWMM ``.inp`` with controlled links and an objective, as ``f(X)``.
 
     Example:
@@ -102,6 +103,10 @@ class SWMMEnv:
         continuity_threshold: A run whose flow-routing continuity error exceeds this many
             percent (in absolute value; default 10) is flagged (:meth:`report`,
             :meth:`simulate`'s ``attrs``, the optimizers' history).
+        units: The system of what :meth:`summary` and the command line show: ``"US"`` (ft,
+            ft3, cfs) or ``"SI"`` (m, m3, cms); default None: the model's own (from its
+            ``FLOW_UNITS``, flows in that unit). The objective stays in the model's units
+            (its thresholds are): ``env.performance_unit``.
     """
 
     def __init__(
@@ -118,6 +123,7 @@ class SWMMEnv:
         control_step: float | None = None,
         overridden: str | None = None,
         continuity_threshold: float = 10.0,
+        units: str | None = None,
     ):
         if isinstance(controls, Objective) and objective is None:  # SWMMEnv(inp, objective, policy=...)
             controls, objective = None, controls
@@ -176,6 +182,9 @@ class SWMMEnv:
         if not (isinstance(continuity_threshold, (int, float)) and continuity_threshold >= 0.0):
             raise ValueError(f"continuity_threshold must be a percentage >= 0, got {continuity_threshold!r}")
         self.continuity_threshold = float(continuity_threshold)
+        if units is not None and str(units).upper() not in SYSTEMS:
+            raise ValueError(f"units must be one of {', '.join(SYSTEMS)} (or None: the model's own), got {units!r}")
+        self.units = None if units is None else str(units).upper()
         self.name = name or path.stem
         max_workers = integer(max_workers, "max_workers", low=0, none=True)
         self.max_workers = (os.cpu_count() or 1) if max_workers is None else max_workers
@@ -257,6 +266,15 @@ class SWMMEnv:
         return np.array([r.value for r in results], dtype=np.float64)
 
     @property
+    def performance_unit(self) -> str:
+        """The unit of the performance in this model (``objective.unit``), e.g. ``"ft3"``, ``"penalty"``."""
+        return Objective.unit(self.objective, self.network.flow_units)  # a one-term objective's weight too
+
+    def flooding_outside(self, result: Result) -> dict[str, float]:
+        """``{node: volume}`` (model's volume unit) of a run's flooding at nodes the objective does not charge."""
+        return flooding_outside(self.objective, result.flooded)
+
+    @property
     def term_names(self) -> tuple[str, ...]:
         """The names of the objective's ``n_terms`` terms, the columns of :meth:`terms`."""
         return self.objective.term_names
@@ -286,83 +304,6 @@ class SWMMEnv:
         """
         X = by_name(X, self.decision_names, self.name) if isinstance(X, Mapping) else X
         return check_decisions(X, self.dim, list(self.controls) if self.held else None, self.name, self.policy.name)
-
-    # --- one decision in detail -------------------------------------------------------------
-
-    def simulate(self, x: ArrayLike | Mapping[str, float] | None = None) -> pd.DataFrame:
-        r"""The time series of one decision, for plots.
-
-        Args:
-            x: ``d`` settings or the policy's ``d`` parameters, by position or name (:meth:`check`);
-                default None: the uncontrolled network (the ``.inp``'s own settings).
-
-        Returns:
-            A DataFrame indexed by simulation time (one row per routing step), one column
-            per reading (``"flow O1"``, ``"depth 1"``, ...) and, under a policy other
-            than ``Static``, one per controlled link (``"target O1"``: the setting the
-            policy asked for during that step); ``df.attrs`` holds ``performance``,
-            ``steps``, ``settings`` (the held ones), ``continuity`` (SWMM's continuity
-            errors in percent, as in :meth:`report`) and ``flagged`` (the flow-routing
-            error exceeds ``continuity_threshold``).
-        """
-        import pandas as pd
-
-        task = Task(self.run_inp, dict(self.fixed), self.objective) if x is None else self._task(self.check(x)[0])
-        settings = task.settings
-        (result,) = self._run([dataclasses.replace(task, record=self.record)], None)
-        elapsed = result.series.pop("elapsed")
-        # The last swmm_step routes nothing (it returns 0): its readings repeat the state
-        # of the step before, so the objective counts them but the time series does not.
-        keep = slice(0, max(len(elapsed) - 1, 1))
-        start = pd.Timestamp(*result.start)
-        index = start + pd.to_timedelta(np.round(elapsed[keep] * 86_400_000.0), unit="ms")
-        frame = pd.DataFrame({getattr(r, "label", r): v[keep] for r, v in result.series.items()}, index=index)
-        frame.index.name = "time"
-        frame.attrs.update(performance=result.value, steps=result.steps, settings=settings,
-                           continuity=result.continuity, flagged=self.flagged(result.flow_routing_error))
-        return frame
-
-    def report(self, x: ArrayLike | None = None) -> dict:
-        r"""What SWMM's report says of one run: its continuity errors and its warnings.
-
-        Args:
-            x: ``d`` settings, or the policy's ``d`` parameters (default None: the
-                uncontrolled network).
-
-        Returns:
-            Plain data: ``performance``; ``continuity``, SWMM's continuity errors in
-            percent ``{"runoff", "flow routing", "quality"}`` (the report's "Continuity
-            Error (%)" lines, from the engine in single precision); ``flagged``, whether
-            ``|flow routing|`` exceeds ``threshold`` (``continuity_threshold``, percent);
-            ``warnings``, SWMM's ``WARNING nn: ...`` lines, e.g.
-            ``["WARNING 04: minimum elevation drop used for Conduit C33"]``.
-        """
-        task = Task(self.run_inp, dict(self.fixed), self.objective) if x is None else self._task(self.check(x)[0])
-        (result,) = self._run([dataclasses.replace(task, report=True)], None)
-        return {"performance": result.value, "continuity": dict(result.continuity),
-                "flagged": self.flagged(result.flow_routing_error), "threshold": self.continuity_threshold,
-                "warnings": list(result.warnings)}
-
-    def flagged(self, flow_routing_error: float) -> bool:
-        """Whether a run's flow-routing continuity error (percent) exceeds ``continuity_threshold``
-        in absolute value (NaN, unknown, is not flagged)."""
-        return bool(abs(flow_routing_error) > self.continuity_threshold)
-
-    def summary(self, x: ArrayLike | Mapping[str, float] | None = None) -> pd.Series:
-        r"""Peaks, volumes above the thresholds and flooded volumes of one decision.
-
-        Args:
-            x: ``d`` settings by position or name (:meth:`check`); default None: uncontrolled.
-
-        Returns:
-            A float ``pandas.Series``, :func:`~stormbo.envs.summary.summarize` of ``self.simulate(x)``.
-        """
-        return summarize(self, self.simulate(x))
-
-    def uncontrolled(self) -> float:
-        """Performance with the controls left at the ``.inp``'s own settings (the baseline)."""
-        (result,) = self._run([Task(self.run_inp, dict(self.fixed), self.objective)], None)
-        return result.value
 
     # --- plumbing ---------------------------------------------------------------------------
 

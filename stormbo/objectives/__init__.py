@@ -10,7 +10,9 @@ public terms, so a user can rebuild (or change) any of them::
     >>> objective += FinalDepth("1", above=0.1, weight=1e3)
 
 Quantities are in the model's own units (``FLOW_UNITS`` of the ``.inp``: cfs for the
-pystorms networks, depths in ft). Every term says how it reduces its steps
+pystorms networks, depths in ft); a time-weighted term on a flow is a volume in the
+model's system (ft3 for CFS, GPM, MGD; m3 for CMS, LPS, MLD: :mod:`~stormbo.objectives.units`),
+and ``term.unit(flow_units)`` says what each term's value is in. Every term says how it reduces its steps
 (``term.time_weighted``): the per-step terms (:class:`FlowExceedance`, :class:`Flooding`,
 :class:`LoadingExceedance`, and :class:`DepthBand`, :class:`ExponentialDepthBand`,
 :class:`FlowChange` by default) sum a penalty per routing step, not weighted by time, as
@@ -24,7 +26,8 @@ become volumes or masses, as pystorms' alpha, beta and zeta do.
 Terms only describe what to read and how to reduce it: the simulation side
 (:mod:`stormbo.engine.run`) does the reading, so this package imports numpy only.
 The parts: :mod:`~stormbo.objectives.base` (readings, the sum, the clock),
-:mod:`~stormbo.objectives.per_step`, :mod:`~stormbo.objectives.time_weighted`.
+:mod:`~stormbo.objectives.per_step`, :mod:`~stormbo.objectives.time_weighted`,
+:mod:`~stormbo.objectives.units`.
 """
 
 from stormbo.objectives.base import (
@@ -44,12 +47,14 @@ from stormbo.objectives.time_weighted import (
     FlowChange,
     FlowVolume,
     MassExceedance,
+    SystemFlooding,
     VolumeExceedance,
 )
+from stormbo.objectives.units import FLOW_UNITS
 
 __all__ = [
     "CLOCK", "MG_PER_L_CFS_TO_KG_PER_S", "TIMINGS", "Objective", "Reading", "Term", "step_lengths",
     "Exp", "FinalDepth", "Flooding", "FlowExceedance", "LoadingExceedance", "PerInflow",
     "DepthBand", "ExponentialDepthBand", "FloodedVolume", "FlowChange", "FlowVolume", "MassExceedance",
-    "VolumeExceedance",
+    "SystemFlooding", "VolumeExceedance", "FLOW_UNITS",
 ]

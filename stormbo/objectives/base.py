@@ -67,6 +67,15 @@ class Objective:
         """Readings needed only after the last step."""
         return tuple(dict.fromkeys(r for t in self.terms for r in t.final_readings))
 
+    @property
+    def flooding_nodes(self) -> frozenset[str] | None:
+        """The nodes whose flooding the objective charges (those its terms read flooding at);
+        None when it charges every node (a :class:`~stormbo.objectives.SystemFlooding` term)."""
+        reads = self.readings + self.final_readings
+        if any(r.kind == "system" and r.quantity == "flood_volume" for r in reads):
+            return None
+        return frozenset(r.id for r in reads if r.kind == "node" and r.quantity in ("flooding", "flood_volume"))
+
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         """The objective from the per-step series (``n_steps`` each); final readings
         are the series' last values. The sum of :meth:`term_values` (:meth:`total`)."""
@@ -82,6 +91,17 @@ class Objective:
     def total(term_values: np.ndarray) -> float:
         """The objective from its ``n_terms`` term values: their sum, left to right."""
         return float(sum(np.asarray(term_values, dtype=np.float64).tolist()))
+
+    def unit(self, flow_units: str) -> str:
+        r"""The unit of the objective's value in a model with these ``FLOW_UNITS``: its terms'
+        common unit (``"ft3"``), ``"weighted ft3"`` when a weight other than 1 multiplies it,
+        else ``"penalty"`` (terms of different units, or per-step ones)."""
+        units = {t.unit(flow_units) for t in self.terms}
+        if len(units) != 1:
+            return "penalty"
+        (unit,) = units
+        weighted = any(getattr(t, "weight", 1.0) != 1.0 or getattr(t, "penalty", 0.0) != 0.0 for t in self.terms)
+        return f"weighted {unit}" if weighted and unit != "penalty" else unit
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -128,6 +148,12 @@ class Term(Objective):
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:  # pragma: no cover
         raise NotImplementedError
+
+    def unit(self, flow_units: str) -> str:
+        """The unit of the term's value in a model with these ``FLOW_UNITS``, before its weight:
+        ``"penalty"`` for a sum over routing steps (a number of steps times the quantity,
+        which depends on SWMM's variable step), else a physical unit (``"ft3"``, ``"kg"``...)."""
+        return "penalty"
 
     def __repr__(self) -> str:
         hidden = ("terms", "readings", "final_readings")

@@ -8,6 +8,7 @@ from typing import Mapping
 import numpy as np
 
 from stormbo.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Objective, Reading, Term
+from stormbo.objectives.units import FLOW_UNITS, flow_units_of, length_unit, litres_per_second
 
 
 class FlowExceedance(Term):
@@ -63,6 +64,9 @@ class FinalDepth(Term):
         penalty: Fixed amount when the depth is exceeded (pystorms' gamma: 7e5).
     """
 
+    def unit(self, flow_units: str) -> str:
+        return length_unit(flow_units) if self.penalty == 0.0 else "penalty"
+
     def __init__(self, node: str, above: float, weight: float = 1.0, penalty: float = 0.0):
         self.node, self.above = str(node), float(above)
         self.weight, self.penalty = float(weight), float(penalty)
@@ -86,7 +90,9 @@ class LoadingExceedance(Term):
         link: Link whose flow is read.
         pollutant: Pollutant id, e.g. ``"TSS"``.
         threshold: Load threshold in kg/s (with the default ``factor``).
-        factor: Unit factor; the default turns mg/L x cfs into kg/s.
+        factor: Unit factor from concentration x flow to the load; the default (None) turns
+            mg/L x the model's flow unit into kg/s (``units.litres_per_second`` / 1e6: for
+            CFS pystorms' 28.3168e-6).
         weight: Multiplier of the summed exceedance.
     """
 
@@ -96,23 +102,32 @@ class LoadingExceedance(Term):
         link: str,
         pollutant: str,
         threshold: float,
-        factor: float = MG_PER_L_CFS_TO_KG_PER_S,
+        factor: float | None = None,
         weight: float = 1.0,
     ):
         self.node, self.link, self.pollutant = str(node), str(link), str(pollutant)
-        self.threshold, self.factor, self.weight = float(threshold), float(factor), float(weight)
+        self.threshold, self.weight = float(threshold), float(weight)
+        self.factor = None if factor is None else float(factor)
         self.readings = (
             Reading("node", self.node, "pollutant", self.pollutant),
             Reading("link", self.link, "flow"),
         )
+        self.final_readings = () if self.factor is not None else (FLOW_UNITS,)
         super().__init__()
 
     def loading(self, series: Mapping[Reading, np.ndarray]) -> np.ndarray:
-        """Per-step load (kg/s with the default factor), ``n_steps``."""
+        """Per-step load (kg/s with the default factor), ``n_steps``; ``series`` holds
+        :data:`~stormbo.objectives.units.FLOW_UNITS` too when ``factor`` is None."""
         c, q = (series[r] for r in self.readings[:2])
-        if self.factor == MG_PER_L_CFS_TO_KG_PER_S:  # pystorms' exact order of operations
+        factor = self.factor
+        if factor is None:
+            litres = litres_per_second(flow_units_of(series[FLOW_UNITS][-1]))
+            if litres == 28.3168:  # CFS: pystorms' exact order of operations
+                return c * q * 28.3168 / 10**6
+            factor = litres / 1e6
+        if factor == MG_PER_L_CFS_TO_KG_PER_S:
             return c * q * 28.3168 / 10**6
-        return c * q * self.factor
+        return c * q * factor
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         excess = self.loading(series) - self.threshold

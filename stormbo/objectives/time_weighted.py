@@ -8,8 +8,25 @@ from typing import Mapping
 
 import numpy as np
 
-from stormbo.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Reading, _Timed
+from stormbo.objectives.base import Reading, Term, _Timed
 from stormbo.objectives.per_step import LoadingExceedance
+from stormbo.objectives.units import FLOW_UNITS, flow_units_of, length_unit, volume_per_flow_second, volume_unit
+
+
+class _Volume(_Timed):
+    """A time-weighted term on a flow: ``sum_t dt_t * q_t`` turned into the model's volume
+    (ft3 or m3: :func:`~stormbo.objectives.units.volume_per_flow_second` of its
+    ``FLOW_UNITS``, read as :data:`~stormbo.objectives.units.FLOW_UNITS`; 1 for CFS and CMS)."""
+
+    def _setup(self, reading: Reading, timing: str, *more: Reading):
+        self.final_readings = (FLOW_UNITS,) if self.time_weighted else ()
+        super()._setup(reading, timing, *more)
+
+    def _volume_per(self, series) -> float:
+        return volume_per_flow_second(flow_units_of(series[FLOW_UNITS][-1])) if self.time_weighted else 1.0
+
+    def unit(self, flow_units: str) -> str:
+        return volume_unit(flow_units) if self.time_weighted else "penalty"
 
 
 def _finite(name: str, value) -> float:
@@ -19,10 +36,11 @@ def _finite(name: str, value) -> float:
     return value
 
 
-class VolumeExceedance(_Timed):
-    r"""``weight * sum_t dt_t * max(q_t - threshold, 0)``: the volume through ``link``
-    above a flow threshold. Time-weighted (``dt_t`` in s): in flow units x s, i.e. ft3
-    for CFS, m3 for CMS (pystorms' alpha: the weir overflows, threshold 0).
+class VolumeExceedance(_Volume):
+    r"""``weight * c * sum_t dt_t * max(q_t - threshold, 0)``: the volume through ``link``
+    above a flow threshold, in the model's volume unit (ft3 for US flow units, m3 for SI:
+    ``c`` turns flow unit x s into it, 1 for CFS and CMS). Time-weighted (``dt_t`` in s;
+    pystorms' alpha: the weir overflows, threshold 0).
 
     Args:
         link: Link id.
@@ -39,12 +57,12 @@ class VolumeExceedance(_Timed):
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         excess = series[self.readings[0]] - self.threshold
         volume = self._weights(series) * excess
-        return self.weight * float(np.sum(volume[excess > 0.0]))
+        return self.weight * (self._volume_per(series) * float(np.sum(volume[excess > 0.0])))
 
 
-class FlowVolume(_Timed):
-    r"""``weight * sum_t dt_t * q_t``: the (signed) volume through ``link``, in flow units
-    x s. Time-weighted. A negative weight rewards it (pystorms' zeta: flow to the plant).
+class FlowVolume(_Volume):
+    r"""``weight * c * sum_t dt_t * q_t``: the (signed) volume through ``link``, in the
+    model's volume unit (``c`` as in :class:`VolumeExceedance`). Time-weighted. A negative weight rewards it (pystorms' zeta: flow to the plant).
 
     Args:
         link: Link id.
@@ -60,12 +78,12 @@ class FlowVolume(_Timed):
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         q = series[self.readings[0]]
-        return self.weight * float(np.sum(self._weights(series) * q))
+        return self.weight * (self._volume_per(series) * float(np.sum(self._weights(series) * q)))
 
 
-class FloodedVolume(_Timed):
-    r"""``weight * sum_t dt_t * f_t``: the volume flooded at ``node`` (overflow rate
-    ``f_t``), in flow units x s (ft3 for CFS). Time-weighted. pystorms' beta counts
+class FloodedVolume(_Volume):
+    r"""``weight * c * sum_t dt_t * f_t``: the volume flooded at ``node`` (overflow rate
+    ``f_t``), in the model's volume unit (``c`` as in :class:`VolumeExceedance`). Time-weighted. pystorms' beta counts
     gallons (``weight=7.48``), zeta doubles the overflows to the creek (``weight=2``).
 
     Args:
@@ -79,7 +97,7 @@ class FloodedVolume(_Timed):
         self._setup(Reading("node", self.node, "flooding"), timing)
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
-        return self.weight * float(np.sum(self._weights(series) * series[self.readings[0]]))
+        return self.weight * (self._volume_per(series) * float(np.sum(self._weights(series) * series[self.readings[0]])))
 
 
 class MassExceedance(_Timed, LoadingExceedance):
@@ -93,11 +111,16 @@ class MassExceedance(_Timed, LoadingExceedance):
     """
 
     def __init__(self, node: str, link: str, pollutant: str, threshold: float,
-                 factor: float = MG_PER_L_CFS_TO_KG_PER_S, weight: float = 1.0, timing: str = "swmm"):
+                 factor: float | None = None, weight: float = 1.0, timing: str = "swmm"):
         self.node, self.link, self.pollutant = str(node), str(link), str(pollutant)
-        self.threshold, self.factor = _finite("threshold", threshold), _finite("factor", factor)
+        self.threshold = _finite("threshold", threshold)
+        self.factor = None if factor is None else _finite("factor", factor)
         self.weight = _finite("weight", weight)
         self._setup(Reading("node", self.node, "pollutant", self.pollutant), timing, Reading("link", self.link, "flow"))
+        self.final_readings = () if self.factor is not None else (FLOW_UNITS,)
+
+    def unit(self, flow_units: str) -> str:
+        return "kg" if self.factor is None else "load x s"
 
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         excess = self.loading(series) - self.threshold
@@ -105,7 +128,12 @@ class MassExceedance(_Timed, LoadingExceedance):
         return self.weight * float(np.sum(mass[excess > 0.0]))
 
 
-class DepthBand(_Timed):
+class _Depth(_Timed):
+    def unit(self, flow_units: str) -> str:
+        return f"{length_unit(flow_units)} x s" if self.time_weighted else "penalty"
+
+
+class DepthBand(_Depth):
     r"""``sum_t w_t * (weight * e_t + penalty * [e_t > 0])``: depth of ``node`` outside
     ``[low, high]``, with ``e_t = max(low - d_t, 0) + max(d_t - high, 0)`` (length units).
     Per step (``w_t = 1``) by default, or time-weighted (``w_t = dt_t`` in s: ft s, and
@@ -138,7 +166,7 @@ class DepthBand(_Timed):
         return float(np.sum(self._weights(series) * per_step))
 
 
-class ExponentialDepthBand(_Timed):
+class ExponentialDepthBand(_Depth):
     r"""``sum_t w_t * ((max_penalty + 1) ** u_t - 1)``: an exponential penalty on the depth
     of ``node`` outside ``[low, high]`` (pystorms' delta), with ``u_t`` the fraction of
     the way from the band to the limit, ``(d_t - high) / (ceiling - high)`` above and
@@ -183,10 +211,11 @@ class ExponentialDepthBand(_Timed):
         return float(np.sum(self._weights(series) * per_step))
 
 
-class FlowChange(_Timed):
-    r"""``weight * sum_t w_t * |q_t - q_{t-1}|``: how much the flow in ``link`` changes
-    from step to step (``q_0 = q_1``), in flow units per step, or flow units x s if
-    time-weighted (``w_t = dt_t``; pystorms' zeta: the roughness of the control).
+class FlowChange(_Volume):
+    r"""``weight * c * sum_t w_t * |q_t - q_{t-1}|``: how much the flow in ``link`` changes
+    from step to step (``q_0 = q_1``): a per-step penalty, or, time-weighted (``w_t = dt_t``;
+    pystorms' zeta: the roughness of the control), a volume in the model's unit (``c`` as in
+    :class:`VolumeExceedance`; 1 per step).
 
     Args:
         link: Link id.
@@ -203,4 +232,33 @@ class FlowChange(_Timed):
     def value(self, series: Mapping[Reading, np.ndarray]) -> float:
         q = series[self.readings[0]]
         change = np.abs(np.diff(q, prepend=q[:1]))
-        return self.weight * float(np.sum(self._weights(series) * change))
+        return self.weight * (self._volume_per(series) * float(np.sum(self._weights(series) * change)))
+
+
+#: The volume flooded so far at all nodes together, SWMM's own statistics (``node_get_stats``),
+#: in the model's volume unit; read once after the run.
+SYSTEM_FLOODING = Reading("system", "", "flood_volume")
+
+
+class SystemFlooding(Term):
+    r"""``weight * V``: the volume ``V`` flooded at all nodes of the network together, in
+    the model's volume unit (ft3 or m3), as SWMM's statistics count it (the report's
+    Node Flooding Summary). One line makes flooding anywhere part of the objective, e.g.
+    ``FlowExceedance("W1", 0.0) + SystemFlooding(weight=10.0)``.
+
+    Args:
+        weight: Multiplier of the flooded volume.
+    """
+
+    time_weighted = True
+
+    def __init__(self, weight: float = 1.0):
+        self.weight = _finite("weight", weight)
+        self.final_readings = (SYSTEM_FLOODING,)
+        Term.__init__(self)
+
+    def value(self, series: Mapping[Reading, np.ndarray]) -> float:
+        return self.weight * float(series[SYSTEM_FLOODING][-1])
+
+    def unit(self, flow_units: str) -> str:
+        return volume_unit(flow_units)

@@ -248,9 +248,14 @@ def _term(path: Path, table: str, spec: dict, network: Network, where: str) -> T
 
 
 def _arguments(cls: type) -> dict[str, Any]:
-    """``{argument: annotated type}`` of a term's ``__init__``."""
+    """``{argument: annotated type}`` of a term's ``__init__`` (``float | None``, a number that
+    may be left out, is ``float``)."""
     hints = typing.get_type_hints(cls.__init__)
-    return {k: hints.get(k) for k in inspect.signature(cls).parameters}
+    out = {}
+    for k in inspect.signature(cls).parameters:
+        kinds = [t for t in typing.get_args(hints.get(k)) if t is not type(None)]
+        out[k] = kinds[0] if len(kinds) == 1 else hints.get(k)
+    return out
 
 
 def _is(value: Any, kind: Any) -> bool:

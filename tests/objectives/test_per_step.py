@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from stormbo.objectives import FinalDepth, Flooding, FlowExceedance, LoadingExceedance, Objective, Reading
+from stormbo.objectives import FLOW_UNITS, FinalDepth, Flooding, FlowExceedance, LoadingExceedance, Objective, Reading
 
 
 def loop_sum(values, f):
@@ -17,6 +17,7 @@ def series():
         Reading("node", "1", "depth"): rng.uniform(0, 2, 500),
         Reading("node", "001", "pollutant", "TSS"): rng.uniform(0, 200, 500),
         Reading("link", "001", "flow"): rng.uniform(0, 300, 500),
+        FLOW_UNITS: np.array([0.0]),  # CFS, read once after the run
     }
 
 

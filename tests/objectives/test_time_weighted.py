@@ -4,6 +4,7 @@ from pystorms.utilities import exponentialpenalty  # pystorms' own penalty: the 
 
 from stormbo.objectives import (
     CLOCK,
+    FLOW_UNITS,
     DepthBand,
     ExponentialDepthBand,
     FinalDepth,
@@ -33,6 +34,7 @@ def timed():
         Reading("node", "B", "depth"): rng.uniform(0, 12, n),
         Reading("node", "001", "pollutant", "TSS"): rng.uniform(0, 200, n),
         Reading("link", "001", "flow"): rng.uniform(0, 300, n),
+        FLOW_UNITS: np.array([0.0]),  # CFS (SWMM's code 0), read once after the run
     }
 
 

@@ -58,8 +58,9 @@ def pystorms_targets(name: str) -> set[tuple[str, str]]:
 
 
 def objective_targets(env) -> set[tuple[str, str]]:
-    """``{(id, quantity)}`` that an env's objective reads (per step and at the end)."""
-    return {(r.id, r.quantity) for r in env.objective.readings + env.objective.final_readings}
+    """``{(id, quantity)}`` that an env's objective reads of the network's objects (per step and at
+    the end; not the system's clock or flow units, which pystorms has no reader for)."""
+    return {(r.id, r.quantity) for r in env.objective.readings + env.objective.final_readings if r.kind != "system"}
 
 
 def epsilon_controller_oracle(controller, params, *options):

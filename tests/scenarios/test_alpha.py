@@ -12,7 +12,7 @@ from tests.oracles import cut, objective_targets, oracle, pystorms_config, pysto
 def test_alpha_is_pystorms_alpha():
     env = Alpha()
     assert list(env.controls) == pystorms_config("alpha")["action_space"]
-    assert objective_targets(env) - {("", "clock")} == pystorms_targets("alpha")
+    assert objective_targets(env) == pystorms_targets("alpha")
 
 
 def test_alpha_copy_differs_from_pystorms_only_in_threads():

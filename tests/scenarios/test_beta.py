@@ -10,7 +10,7 @@ from tests.oracles import cut, objective_targets, oracle, pystorms_config, pysto
 def test_beta_is_pystorms_beta():
     env = Beta()
     assert list(env.controls) == pystorms_config("beta")["action_space"]
-    assert objective_targets(env) - {("", "clock")} == pystorms_targets("beta")
+    assert objective_targets(env) == pystorms_targets("beta")
     assert env.reapply  # P0 is held against its start-up/shut-off depths, as pystorms' loop does
     with pytest.raises(ValueError, match=r"pump 'P0' has start-up/shut-off depths 1/0.5 in \[PUMPS\]"):
         SWMMEnv("pystorms:beta", ["P0"], FlowVolume("P0"), overridden="refuse")

@@ -15,7 +15,7 @@ from tests.oracles import cut, objective_targets, oracle, pystorms_config, pysto
 def test_delta_is_pystorms_delta():
     env = Delta()
     assert list(env.controls) == pystorms_config("delta")["action_space"]
-    assert objective_targets(env) - {("", "clock")} == pystorms_targets("delta")
+    assert objective_targets(env) == pystorms_targets("delta")
 
 
 def test_shipped_delta_does_not_load_and_the_copy_only_caps_seven_deficits():

@@ -9,7 +9,7 @@ from tests.oracles import cut, objective_targets, oracle, pystorms_config, pysto
 def test_zeta_is_pystorms_zeta():
     env = Zeta()
     assert list(env.controls) == pystorms_config("zeta")["action_space"]
-    assert objective_targets(env) - {("", "clock")} == pystorms_targets("zeta")
+    assert objective_targets(env) == pystorms_targets("zeta")
 
 
 def test_zeta_equals_pystorms_zeta_over_its_first_20_hours(tmp_path):
