@@ -13,7 +13,8 @@ import pytest
 import torch
 from torch.quasirandom import SobolEngine
 
-from stormbo.cli import _recommendation, main
+from stormbo.cli import main
+from stormbo.cli.runs import _recommendation
 from stormbo.control import with_policy
 from stormbo.optim import RandomSearch
 from stormbo.scenarios import SCENARIOS, Theta
@@ -95,7 +96,7 @@ def test_optimize_writes_its_files_resumes_and_extends(tmp_path, capsys, uncontr
     text = capsys.readouterr().out
     history = pd.read_csv(out / "history.csv")
     assert len(history) == 4
-    assert f"performance:    {history['y'].min():.6g} (uncontrolled {uncontrolled_theta:.6g}," in text
+    assert f"performance:    {history['y'].min():.6g} penalty (uncontrolled {uncontrolled_theta:.6g}," in text
     assert "4 simulations (4 run now, 0 read back" in text
     for name in ("history.csv", "result.json", "convergence.png", "evaluations.csv"):
         assert (out / name).stat().st_size > 0
@@ -139,7 +140,7 @@ def test_n_init_is_for_bo_only(tmp_path, capsys):
     assert f"performance:    {history['y'].min():.6g}" in text
     assert "one more simulation" not in text  # a deterministic objective: the best evaluated
     sobol = SobolEngine(2, scramble=True, seed=0).draw(3, dtype=torch.double).numpy()  # theta's bounds: [0, 1]
-    X = history.filter(like="x_").to_numpy()
+    X = history[["1", "2"]].to_numpy()  # theta's valves, by link id
     assert np.array_equal(X[:2], sobol[:2])  # the initial design: 2 Sobol points,
     assert not np.allclose(X[2], sobol[2])  # then BO's own (the default design, 3 points, would go on)
 
@@ -148,7 +149,7 @@ def test_the_recommendation_is_looked_up_before_it_is_simulated():
     with Theta(max_workers=0) as env:
         result = RandomSearch(env, budget=3, seed=0).run()
         worst = int(np.argmax(result.history["y"]))
-        evaluated = dataclasses.replace(result, recommended_x=result.history.filter(like="x_").to_numpy()[worst])
+        evaluated = dataclasses.replace(result, recommended_x=result.history[["1", "2"]].to_numpy()[worst])
         text = _recommendation(env, evaluated)
         assert text.endswith(f"-> {result.history['y'][worst]:.6g} (evaluation {worst + 1}, no further simulation)")
         new = dataclasses.replace(result, recommended_x=np.array([0.25, 0.75]))
@@ -216,8 +217,9 @@ def test_simulate_and_optimize_under_a_policy(tmp_path, uncontrolled_theta):
     png = tmp_path / "schedule.png"
     out = stormbo("simulate", "theta", "--policy", "schedule", "--params", "1,1,1,1", "--plot", str(png))
     assert out.returncode == 0 and out.stderr == "", out.stderr
-    assert out.stdout.startswith("theta under Schedule: p0=1, p1=1, p2=1, p3=1 vs uncontrolled")
-    row = next(line for line in out.stdout.splitlines() if "performance" in line).split()
+    assert out.stdout.startswith("theta under Schedule: 1 window 1=1, 2 window 1=1, 1 window 2=1, 2 window 2=1 vs "
+                                 "uncontrolled")
+    row = next(line for line in out.stdout.splitlines() if line.startswith("  performance")).split()
     # both valves open in both windows: pystorms' theta with its valves open
     assert float(row[-3]) == pytest.approx(uncontrolled_theta, rel=1e-5)
     assert png.read_bytes()[:4] == b"\x89PNG"
@@ -227,16 +229,17 @@ def test_simulate_and_optimize_under_a_policy(tmp_path, uncontrolled_theta):
     assert out.returncode == 0 and "Warning" not in out.stderr, out.stderr  # stderr: progress lines only
     assert out.stdout.startswith("theta under DepthRule, random, seed 0, 2 simulations")
     history = pd.read_csv(run / "history.csv")
-    assert [c for c in history.columns if c.startswith("x_")] == [f"x_{j}" for j in range(6)]  # 3 a valve
+    assert list(history.columns[3:9]) == [f"{v} {p}" for v in "12" for p in ("below", "above", "depth")]  # 3 a valve
 
 
 def test_bad_policy_input_is_refused_before_any_simulation(tmp_path, capsys):
     assert main(["simulate", "theta", "--policy", "nope", "--params", "0.5"]) == 2
     assert "unknown policy 'nope'; one of static, schedule" in capsys.readouterr().err
     assert main(["simulate", "theta", "--policy", "schedule", "--actions", "0.5,0.5"]) == 2
-    assert "give --params (the parameters of the policy schedule)" in capsys.readouterr().err
+    assert "--actions does not apply to theta under Schedule: give --params (the 4 parameters of Schedule)" in \
+        capsys.readouterr().err
     assert main(["simulate", "theta", "--actions", "0.5,0.5", "--params", "0.5"]) == 2
-    assert "--params does not apply without --policy" in capsys.readouterr().err
+    assert "--params does not apply to theta: give --actions" in capsys.readouterr().err
     assert main(["simulate", "theta", "--policy", "constant-flow", "--params", "0.5,0.5"]) == 2
     assert "link '1' is an orifice; this controller sets weirs" in capsys.readouterr().err
     assert main(["optimize", "theta", "--policy", "nope", "--out", str(tmp_path / "nope")]) == 2
@@ -249,8 +252,8 @@ def test_simulate_epsilon_under_equal_filling_plots_the_settings(tmp_path, epsil
     params = ",".join(["0.5"] * 11 + ["0.8", "0.2"])
     out = stormbo("simulate", "epsilon", "--policy", "equal-filling", "--params", params, "--plot", str(png))
     assert out.returncode == 0 and out.stderr == "", out.stderr
-    assert out.stdout.startswith("epsilon under EqualFilling: p0=0.5")
-    row = next(line for line in out.stdout.splitlines() if "performance" in line).split()
+    assert out.stdout.startswith("epsilon under EqualFilling: ISD001 head=0.5")
+    row = next(line for line in out.stdout.splitlines() if line.startswith("  performance")).split()
     with with_policy(epsilon, "equal-filling") as env:  # printed to 6 digits
         assert float(row[-3]) == pytest.approx(env([[0.5] * 11 + [0.8, 0.2]]).item(), rel=1e-5)
     assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 30_000
@@ -269,10 +272,10 @@ def test_optimize_risk_bo_on_a_storm_ensemble(tmp_path, capsys):
             f"predicted cvar {result['risk']:.6g}") in out.stdout
     history = pd.read_csv(run / "history.csv")
     assert len(history) == 7 and history["storm"].between(0, 19).all()
-    last = history["x_0"]
+    last = history["1"]  # the valve, by its link id
     assert set(last.iloc[5:]) <= set(last.iloc[:5])  # the last 2 simulate an evaluated decision again
     x = result["recommended_x"][0]
-    assert x in set(history["x_0"])  # an evaluated decision
+    assert x in set(history["1"])  # an evaluated decision
     assert main(["optimize", "uncertain-theta", "--optimizer", "bo", "--alpha", "0.9", "--out", str(tmp_path / "b")]) == 2
     assert "--alpha applies to --optimizer risk-bo only, not bo" in capsys.readouterr().err
     assert main(["optimize", "theta", "--optimizer", "risk-bo", "--out", str(tmp_path / "t")]) == 2
@@ -325,7 +328,7 @@ def test_the_options_of_an_optimizer_are_its_signatures(tmp_path, capsys, monkey
 
 
 def test_compare_gives_each_option_to_the_optimizers_that_take_it():
-    from stormbo.cli import _parse
+    from stormbo.cli.parser import _parse
 
     args = _parse(["compare", "theta", "--optimizers", "bo,smac,random", "--n-init", "3", "--no-composite",
                    "--out", "x"])
@@ -343,3 +346,44 @@ def test_a_bad_budget_or_seed_is_refused_before_torch_is_imported():
                 f"assert {message!r} in err.getvalue(), err.getvalue()")
         assert not imports_torch(code)
     assert not imports_torch("from stormbo.cli import main\nassert main(['compare', 'theta', '--seeds', '0', '--out', 'x']) == 2")
+
+
+CREEK_WEIRS = """inp = "{inp}"
+controls = ["O1", "O2", "W1"]
+[[objective]]
+term = "VolumeExceedance"
+link = "W2"
+threshold = 0.0
+"""
+
+
+def test_check_export_and_the_flag_of_flooding_outside_the_objective(tmp_path):
+    from tests.envs.test_decision import _objective_alone
+
+    root = Path(__file__).parents[1]
+    problem = tmp_path / "weirs.toml"  # counts only W2's overflow: the trunk's flooding is outside it
+    problem.write_text(CREEK_WEIRS.format(inp=(root / "examples" / "creek.inp").as_posix()))
+    out = stormbo("check", str(problem))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert "check: W1 changes nothing" in out.stdout and "check: O1" not in out.stdout
+    out = stormbo("simulate", str(problem), "--actions", "1,1,1")
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert "the performance in ft3" in out.stdout
+    assert re.search(r"flagged: flooding outside the objective \(controlled\): J5 [0-9.e+]+ ft3", out.stdout)
+    si = stormbo("simulate", str(problem), "--actions", "1,1,1", "--units", "SI").stdout
+    ft3 = float(re.search(r"flooding, all nodes \(ft3\)\s+(\S+)", out.stdout)[1])
+    assert float(re.search(r"flooding, all nodes \(m3\)\s+(\S+)", si)[1]) == pytest.approx(ft3 * 0.02832, rel=1e-5)
+    run = tmp_path / "run"
+    out = stormbo("optimize", str(root / "examples" / "creek.toml"), "--optimizer", "random", "--budget", "3",
+                  "--out", str(run))
+    assert out.returncode == 0, out.stderr
+    result = json.loads((run / "result.json").read_text())
+    assert set(result["best"]) == {"O1", "O2"} and list(pd.read_csv(run / "history.csv").columns[3:5]) == ["O1", "O2"]
+    assert result["units"] == {"y": "ft3", "flooding_outside": "ft3"} and result["flooding_outside"]["unit"] == "ft3"
+    assert f"performance:    {result['best_y']:.6g} ft3" in out.stdout
+    exported = tmp_path / "decided.inp"
+    out = stormbo("export", str(root / "examples" / "creek.toml"), "--from", str(run), "--out", str(exported))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert _objective_alone(str(exported)) == pytest.approx(result["best_y"], rel=1e-9)  # SWMM alone
+    out = stormbo("export", str(root / "examples" / "creek.toml"), "--actions", "0.5", "--out", str(exported))
+    assert out.returncode == 2 and "X has 1 columns but creek has 2 controls" in out.stderr

@@ -3,6 +3,8 @@ lazy imports (inside functions) and type-checking imports included, and every im
 down the layers (an independent walk of the source's syntax trees, nothing imported)."""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import stormbo
@@ -113,3 +115,29 @@ def test_star_import_works_for_every_module_that_lists_all():
     assert "stormbo.experiments.uq" in listing
     for name in listing:
         exec(f"from {name} import *", {})  # an AttributeError or ImportError names the missing one
+
+
+QUIET_SCRIPT = """
+import torch
+from stormbo.envs import SWMMEnv
+from stormbo.objectives import FlowExceedance, Flooding
+from stormbo.optim import BayesianOptimization
+
+if __name__ == "__main__":
+    env = SWMMEnv("pystorms:theta", ["1", "2"], FlowExceedance("8", 0.5, weight=10.0) + Flooding("P1"),
+                  max_workers=2)
+    print("shape", tuple(env(torch.rand(3, 2, dtype=torch.double)).shape))
+    result = BayesianOptimization(env, budget=5, seed=0, n_init=4, progress=False).run()
+    print("evaluations", len(result.history))
+"""
+
+
+def test_plain_library_use_prints_nothing_but_its_own_output(tmp_path):
+    # a user's script: the env's worker processes, a BO run, the end of the interpreter (the
+    # env left open, as scripts do): no third-party warning, no error at shutdown
+    script = tmp_path / "script.py"
+    script.write_text(QUIET_SCRIPT)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""
+    assert out.stdout.splitlines() == ["shape (3, 1)", "evaluations 5"]

@@ -32,8 +32,9 @@ def _response(env, x):
 
 def test_plot_response_draws_theta_decisions_depths_and_outflow_against_the_uncontrolled_run():
     """Theta held at (0.3, 0.7): top row the basins' depth columns, second row link 8's flow with
-    pystorms' threshold of 0.5 m3/s, each panel the uncontrolled then the controlled frame; the panel
-    left over is hidden and the title holds the decision."""
+    pystorms' threshold of 0.5 m3/s, third the flooding at the two basins its objective charges,
+    each panel the uncontrolled then the controlled frame; the panel left over is hidden, every
+    row has a legend and x labels, and the title holds the decision."""
     x = np.array([0.3, 0.7])
     env = Theta(max_workers=0)  # as `stormbo simulate theta --actions 0.3,0.7 --plot`
     controlled, uncontrolled, fig = _response(env, x)
@@ -41,7 +42,7 @@ def test_plot_response_draws_theta_decisions_depths_and_outflow_against_the_unco
         depths = [c for c in controlled.columns if c.startswith("depth ")]
         assert depths == ["depth P1", "depth P2"]
         assert not any(c.startswith("target ") for c in controlled.columns)
-        axes = np.array(fig.axes).reshape(2, 2)
+        axes = np.array(fig.axes).reshape(3, 2)
         for ax, column in zip(axes[0], depths):
             assert ax.get_title() == f"basin {column.split()[1]}" and ax.get_ylabel() == "depth (m)"
             (u, c) = ax.get_lines()
@@ -49,7 +50,7 @@ def test_plot_response_draws_theta_decisions_depths_and_outflow_against_the_unco
             _check_line(u, uncontrolled, column)
             _check_line(c, controlled, column)
         flow, spare = axes[1]
-        assert flow.get_title() == "outflow 8" and flow.get_ylabel() == "flow (cms)"  # theta.inp: FLOW_UNITS CMS
+        assert flow.get_title() == "flow in 8" and flow.get_ylabel() == "flow (cms)"  # theta.inp: FLOW_UNITS CMS
         u, c, threshold = flow.get_lines()
         _check_line(u, uncontrolled, "flow 8")
         _check_line(c, controlled, "flow 8")
@@ -57,7 +58,12 @@ def test_plot_response_draws_theta_decisions_depths_and_outflow_against_the_unco
         assert [t.threshold for t in env.objective.terms if isinstance(t, FlowExceedance)] == [0.5]
         assert [t.get_text() for t in flow.get_legend().get_texts()] == ["uncontrolled", "controlled", "threshold"]
         assert not spare.get_visible() and not spare.has_data()
-        assert all(ax.get_visible() for ax in [*axes[0], flow])
+        assert all(ax.get_visible() for ax in [*axes[0], flow, *axes[2]])
+        for ax, node in zip(axes[2], ["P1", "P2"]):
+            assert ax.get_title() == f"flooding at {node}" and ax.get_ylabel() == "flooding rate (cms)"
+            _check_line(ax.get_lines()[1], controlled, f"flooding {node}")
+        assert all(ax.get_xlabel() == "hours since the start" for ax in fig.axes if ax.get_visible())
+        assert all(row[0].get_legend() is not None for row in axes)
         assert not np.array_equal(controlled["flow 8"].to_numpy(), uncontrolled["flow 8"].to_numpy()[:len(controlled)])
         assert fig.get_suptitle() == "theta: 1=0.30, 2=0.70"
     finally:
@@ -73,8 +79,8 @@ def test_plot_response_under_a_policy_adds_the_settings_it_set():
         targets = [c for c in controlled.columns if c.startswith("target ")]
         assert targets == ["target 1", "target 2"]
         assert [sorted(controlled[c].unique()) for c in targets] == [[0.0, 1.0], [0.2, 1.0]]  # the rule's a and b
-        axes = np.array(fig.axes).reshape(3, 2)
-        for ax, column in zip(axes[2], targets):
+        axes = np.array(fig.axes).reshape(4, 2)  # depths, flow, flooding, settings
+        for ax, column in zip(axes[3], targets):
             assert ax.get_title() == f"setting {column.split()[1]}" and ax.get_ylim() == (-0.05, 1.05)
             (line,) = ax.get_lines()
             assert line.get_drawstyle() == "steps-post"

@@ -131,6 +131,11 @@ class ConstantFlow(Policy):
         self.observe = tuple(("node", n, "depth") for n in self.upstream)
         self.n_params = len(self.controls)
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """``"ISD001 head"``, ...: one target head per weir."""
+        return tuple(f"{c} head" for c in self.controls)
+
     @classmethod
     def epsilon(cls, **kwargs) -> "ConstantFlow":
         """The controller on pystorms' epsilon: dams ISD001..ISD011 (11 parameters)."""

@@ -53,6 +53,11 @@ class DepthRule(Policy):
         self.n_params = 3 * len(self.controls)
         self.full_depths: np.ndarray | None = None  # set per run by setup
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """``"O1 below"``, ``"O1 above"``, ``"O1 depth"`` per link (``a_i, b_i, h_i``)."""
+        return tuple(f"{c} {p}" for c in self.controls for p in ("below", "above", "depth"))
+
     def setup(self, run: RunInfo) -> None:
         self.full_depths = np.array([run.full_depth(s) for s in self.sensors])
 

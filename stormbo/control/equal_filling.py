@@ -84,6 +84,11 @@ class EqualFilling(ConstantFlow):
             self.observe = self.observe + (tuple(feedback["observe"]),)
         self.n_params = len(self.controls) + (2 if self.feedback_index else 1)
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """``"ISD001 head"``, ... one per dam, then ``"k"`` (with feedback) and ``"g"``."""
+        return tuple(f"{c} head" for c in self.controls) + (("k",) if self.feedback_index else ()) + ("g",)
+
     @classmethod
     def epsilon(cls, **kwargs) -> "EqualFilling":
         """The controller on pystorms' epsilon: dams ISD001..ISD011, ISD001, ISD004 and ISD009

@@ -135,8 +135,9 @@ def with_policy(env: SWMMEnv, policy: str | Policy, **options: Any) -> SWMMEnv:
     Args:
         env: A static env (a scenario or a problem file's env).
         policy: A :class:`Policy`, or a name of :data:`POLICIES` built for ``env.controls``.
-        **options: The policy's keyword arguments (with a name), plus ``control_step``
-            and ``max_workers`` of the new env.
+        **options: The policy's keyword arguments (with a name), plus ``control_step``,
+            ``max_workers``, ``timeout`` and ``units`` of the new env (by default the env's own,
+            as its ``overridden`` and ``continuity_threshold``).
 
     Returns:
         A new :class:`~stormbo.envs.SWMMEnv`; ``env`` is left as it was.
@@ -148,12 +149,13 @@ def with_policy(env: SWMMEnv, policy: str | Policy, **options: Any) -> SWMMEnv:
     if special:  # e.g. a storm ensemble: its runs are not the network's plain runs
         raise ValueError(f"{type(env).__name__} runs its own way ({', '.join(special)}); build it with policy=... "
                          "instead of with_policy")
-    env_options = {k: options.pop(k) for k in ("control_step", "max_workers") if k in options}
+    env_options = {k: options.pop(k) for k in ("control_step", "max_workers", "timeout", "units") if k in options}
     if isinstance(policy, str):
         policy = make_policy(policy, env.inp, env.controls, **options)
     elif options:
         raise ValueError(f"policy options {sorted(options)} apply to a policy given by name only")
-    env_options.setdefault("max_workers", env.max_workers)
+    for key in ("max_workers", "timeout", "units", "overridden", "continuity_threshold"):
+        env_options.setdefault(key, getattr(env, key))
     # a scenario's private copy (delta's edited file) lives as long as its env: keep both
     new = SWMMEnv(env.run_inp, env.objective, policy=policy, fixed=env.fixed or None, record=env.record,
                   name=env.name, **env_options)

@@ -48,6 +48,11 @@ class Schedule(Policy):
     def setup(self, run: RunInfo) -> None:
         self.duration = run.duration
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """``"O1 window 1"``, ``"O2 window 1"``, ... (window-major, as ``params``)."""
+        return tuple(f"{c} window {w + 1}" for w in range(self.windows) for c in self.controls)
+
     def window(self, t: float) -> int:
         """The window of time ``t`` (seconds since the start)."""
         return min(int(t * self.windows // self.duration), self.windows - 1)

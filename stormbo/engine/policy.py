@@ -92,6 +92,11 @@ class Policy:
         raise NotImplementedError(f"{type(self).__name__} must define act(params, t, state)")
 
     @property
+    def param_names(self) -> tuple[str, ...]:
+        """One name per parameter, for histories and tables (default ``param_0 ..``)."""
+        return tuple(f"param_{j}" for j in range(self.n_params))
+
+    @property
     def name(self) -> str:
         """How errors and tables name the policy (default: its class name; settable)."""
         return self.__dict__.get("_name", type(self).__name__)

@@ -52,9 +52,10 @@ class Task:
         objective: The objective to evaluate, or None.
         record: Extra per-step readings to return (e.g. basin depths), with the time.
         reapply: Set the settings again before every step (pystorms' loop), so that
-            SWMM's switching of a pump at its start-up/shut-off depths lasts one step at
-            most (a ``[CONTROLS]`` rule still wins at every step its condition holds: SWMM
-            applies rules inside the step, after the setting).
+            SWMM's switching of a pump at its start-up/shut-off depths does not carry into
+            the next step (SWMM still switches it inside every step whose depth calls for it:
+            715 times in 5 h of beta; a ``[CONTROLS]`` rule likewise wins at every step its
+            condition holds: SWMM applies both inside the step, after the setting).
         report: Also return SWMM's warnings (read from its report file after the run).
         policy: A :class:`stormbo.control.Policy` setting its links during the run, or
             None (the settings are held). Each run uses a fresh copy of it.
@@ -189,7 +190,7 @@ def _simulate(task, reads, final_reads, tmp, with_time):
         opened = False
         if isinstance(exc, PolicyError):
             raise
-        raise _swmm_error(exc, rpt, task.settings) from None
+        raise _swmm_error(exc, rpt, task.settings, task.inp) from None
     finally:
         if opened:
             swmm.swmm_close()
@@ -255,8 +256,8 @@ def _warnings(rpt: str) -> list[str]:
         return [m.group(1) for m in map(_WARNING_LINE.match, f) if m]
 
 
-def _swmm_error(exc: Exception, rpt: str, settings) -> SimulationError:
-    """SWMM's exception plus the error lines it wrote to the report."""
+def _swmm_error(exc: Exception, rpt: str, settings, inp: str | None = None) -> SimulationError:
+    """SWMM's exception plus every error line it wrote to the report, naming the file."""
     text = str(exc).strip()
     lines = []
     if os.path.exists(rpt):
@@ -268,4 +269,5 @@ def _swmm_error(exc: Exception, rpt: str, settings) -> SimulationError:
     codes = [int(m.group(1)) for m in map(_ERROR_LINE.search, lines + [text]) if m]
     code = codes[0] if codes else None
     detail = "; ".join(lines) if lines else text
-    return SimulationError(f"SWMM failed: {detail}", code=code, messages=lines or [text], settings=settings)
+    where = f" on {inp}" if inp else ""
+    return SimulationError(f"SWMM failed{where}: {detail}", code=code, messages=lines or [text], settings=settings)

@@ -195,7 +195,17 @@ def _wrappers(objective: Objective) -> Iterator[PerInflow]:
 
 def _integral(frame: pd.DataFrame, values: np.ndarray, signed: bool = False) -> float:
     """Time integral of ``max(values, 0)`` (of ``values`` if ``signed``) over the frame's steps:
-    the value after each step times the step's length in seconds (the first row starts the clock)."""
-    seconds = np.diff(frame.index.to_numpy()).astype("timedelta64[ns]").astype(np.float64) / 1e9
+    the value after each step times the step's length in seconds: from the frame's ``clock``
+    column (SWMM's clock, as the terms), else from its index and ``attrs["start"]`` (without
+    it, the first row starts the clock)."""
+    if "clock" in frame:  # SWMM's clock: the step lengths the time-weighted terms use (step_lengths)
+        seconds = np.diff(frame["clock"].to_numpy(dtype=np.float64), prepend=0.0)
+    else:
+        times = frame.index.to_numpy()
+        start = frame.attrs.get("start")
+        if start is not None:
+            times = np.concatenate([[np.datetime64(start, "ns")], times.astype("datetime64[ns]")])
+        seconds = np.diff(times).astype("timedelta64[ns]").astype(np.float64) / 1e9
     values = np.asarray(values, dtype=np.float64)
-    return float(np.sum((values if signed else np.maximum(values, 0.0))[1:] * seconds))
+    values = values if signed else np.maximum(values, 0.0)
+    return float(np.sum(values[len(values) - len(seconds):] * seconds))

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from stormbo.engine.inp import private_copy, read_network, resolve_inp, set_option
 from stormbo.engine.policy import Policy, Static
-from stormbo.engine.pool import Workers, run_tasks
+from stormbo.engine.pool import Workers, check_timeout, run_tasks
 from stormbo.engine.run import Result, Task, check_inp
 from stormbo.envs.checks import (
     by_name,
@@ -94,8 +94,9 @@ class SWMMEnv(OneDecision):
         overridden: What to do with a controlled or fixed link that SWMM would switch by
             itself during the run (``Network.overrides``). ``None`` (default): hold a
             pump's decision against its start-up/shut-off depths by setting it again
-            before every routing step (pystorms' loop; SWMM's switch then lasts one step at
-            most), and refuse a link that a ``[CONTROLS]`` rule sets, with an error naming
+            before every routing step (pystorms' loop; SWMM's switch then does not carry into
+            the next step, though SWMM switches again inside each step whose depth calls for
+            it), and refuse a link that a ``[CONTROLS]`` rule sets, with an error naming
             the link and the rule (SWMM applies rules inside each step, after the setting,
             so a rule wins at every step its condition holds: re-applying cannot hold
             against it). ``"hold"``: re-apply against rules too (the decision then holds
@@ -107,6 +108,12 @@ class SWMMEnv(OneDecision):
             ft3, cfs) or ``"SI"`` (m, m3, cms); default None: the model's own (from its
             ``FLOW_UNITS``, flows in that unit). The objective stays in the model's units
             (its thresholds are): ``env.performance_unit``.
+        timeout: The most wall-clock seconds one simulation may take (default None: no
+            limit). A run past it raises :class:`~stormbo.engine.errors.SimulationTimeout`
+            naming the decision; its worker process is killed and replaced, the batch's
+            finished runs are kept (an optimizer's run is saved and can be resumed). Needs
+            worker processes (``max_workers >= 1``); on an executor of your own (Dask) it is
+            best effort (:func:`~stormbo.engine.pool.run_tasks`).
     """
 
     def __init__(
@@ -124,6 +131,7 @@ class SWMMEnv(OneDecision):
         overridden: str | None = None,
         continuity_threshold: float = 10.0,
         units: str | None = None,
+        timeout: float | None = None,
     ):
         if isinstance(controls, Objective) and objective is None:  # SWMMEnv(inp, objective, policy=...)
             controls, objective = None, controls
@@ -179,6 +187,7 @@ class SWMMEnv(OneDecision):
             check_fixed(network, link, setting)
         #: Whether the settings are set again before every routing step (SWMM would switch a link itself).
         self.reapply = check_overridden(network, self.controls + tuple(self.fixed), overridden, path.name)
+        self.overridden = overridden
         if not (isinstance(continuity_threshold, (int, float)) and continuity_threshold >= 0.0):
             raise ValueError(f"continuity_threshold must be a percentage >= 0, got {continuity_threshold!r}")
         self.continuity_threshold = float(continuity_threshold)
@@ -189,6 +198,7 @@ class SWMMEnv(OneDecision):
         max_workers = integer(max_workers, "max_workers", low=0, none=True)
         self.max_workers = (os.cpu_count() or 1) if max_workers is None else max_workers
         self._workers = Workers(self.max_workers)  #: the env's own worker processes
+        self.timeout = check_timeout(timeout, self.max_workers)
 
     # --- the call contract ---------------------------------------------------------------
 
@@ -200,9 +210,9 @@ class SWMMEnv(OneDecision):
 
     @property
     def decision_names(self) -> tuple[str, ...]:
-        """The names of the decision's ``d`` columns: the controlled links (settings held), or
-        ``param_0 ..`` (another policy's parameters)."""
-        return self.controls if self.held else tuple(f"param_{j}" for j in range(self.dim))
+        """The names of the decision's ``d`` columns: the controlled links (settings held), or the
+        policy's ``param_names`` (e.g. ``"O1 window 1"``; ``param_0 ..`` by default)."""
+        return self.controls if self.held else tuple(self.policy.param_names)
 
     @property
     def bounds(self) -> torch.Tensor:
@@ -321,8 +331,8 @@ class SWMMEnv(OneDecision):
         if self.reapply:  # hold the decision against SWMM's own switching (see ``overridden``)
             tasks = [dataclasses.replace(t, reapply=True) for t in tasks]
         if executor is not None:
-            return run_tasks(tasks, executor, callback)
-        return run_tasks(tasks, self._workers.executor(), callback, self._workers)
+            return run_tasks(tasks, executor, callback, timeout=self.timeout)
+        return run_tasks(tasks, self._workers.executor(), callback, self._workers, timeout=self.timeout)
 
     def close(self) -> None:
         """Stop the env's worker processes (a later call starts new ones)."""

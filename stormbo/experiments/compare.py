@@ -320,6 +320,7 @@ def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFra
     (root / "summary.md").write_text(summary_markdown(summary, name, budget))
     histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
     n_seeds = evaluations["seed"].nunique()
-    fig = plot_convergence(histories, title=f"{name}: {n_seeds} seeds, {budget} simulations each")
+    fig = plot_convergence(histories, title=f"{name}: {n_seeds} seeds, {budget} simulations each",
+                           best_known=float(evaluations["y"].min()))
     fig.savefig(root / "convergence.png", dpi=120, bbox_inches="tight")
     plt.close(fig)

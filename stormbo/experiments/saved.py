@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from stormbo.experiments import store
+from stormbo.optim.log import default_names
 
 __all__ = ["Saved"]
 
@@ -94,11 +95,13 @@ class Saved:
         result = record["result"]
         history = pd.DataFrame({"evaluation": rows["evaluation"], "y": rows["y"],
                                 "best_so_far": np.minimum.accumulate(rows["y"].to_numpy())})
-        for j, name in enumerate(record["decision"]):
-            history["storm" if name == "storm" else f"x_{j}"] = rows[name]
+        logged = record.get("logged") or default_names(len(record["decision"]))  # as the run's own history names them
+        for name, column in zip(record["decision"], logged):
+            history["storm" if name == "storm" else column] = rows[name]
         history["seconds"] = rows["seconds"]
         history["continuity_error"] = rows["continuity_error"]
         history["flagged"] = [bool(flagged(e)) for e in rows["continuity_error"]]
+        history["flooding_outside"] = rows["flooding_outside"]
         return {"history": history.to_dict("list"), "best_x": result["best_x"], "best_y": result["best_y"],
                 "recommended_x": result["recommended_x"], "seconds": float(rows["seconds"].sum()), "n_simulated": 0}
 

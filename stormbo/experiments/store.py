@@ -50,7 +50,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pandas as pd
 
-from stormbo.optim.log import EvaluationLog, read_log
+from stormbo.optim.log import EvaluationLog, default_names, read_log
 
 __all__ = ["KEY_ORDER", "RUNS", "TABLE", "Experiment", "find", "merge", "pack", "kept", "read", "rows", "save", "unpack",
            "write"]
@@ -60,7 +60,7 @@ TABLE, RUNS = "evaluations.csv.gz", "runs.json"
 #: Key columns in the table's order (an experiment's other keys go between ``optimizer`` and ``seed``).
 KEY_ORDER = ("problem", "policy", "approach", "optimizer", "seed")
 #: The columns after the decision and the terms.
-TAIL = ("y", "seconds", "continuity_error")
+TAIL = ("y", "seconds", "continuity_error", "flooding_outside")
 # pandas >= 3 parses floats exactly by default (and deprecates the option); pandas 2 needs it
 _ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
@@ -131,7 +131,7 @@ def _pack_run(root: Path, run_dir: Path, keys: Keys, decision: Decision) -> tupl
     key = {"problem": run.get("objective"), "optimizer": run.get("optimizer"), "seed": run.get("seed")}
     key.update(keys(path, run) if callable(keys) else (keys or {}))
     d = int(run["dim"])
-    names = list(decision(run) if callable(decision) else decision or [f"x_{j}" for j in range(d)])
+    names = list(decision(run) if callable(decision) else decision or default_names(d))
     if len(names) != d or len(set(names)) != d:
         raise ValueError(f"{run_dir}: decision names {names} do not name its {d} variables")
     log = run_dir / EvaluationLog.FILE
@@ -148,7 +148,7 @@ def _pack_run(root: Path, run_dir: Path, keys: Keys, decision: Decision) -> tupl
     columns = {**{n: X[:, j] for j, n in enumerate(names)}, **{f"term {n}": T[:, j] for j, n in enumerate(terms)},
                "y": np.array([r[1] for r in rows], dtype=np.float64),
                "seconds": np.array([r[2] for r in rows], dtype=np.float64),
-               "continuity_error": np.array([r[3] for r in rows], dtype=np.float64)}
+               **{c: np.array([r[k] for r in rows], dtype=np.float64) for k, c in ((3, TAIL[2]), (5, TAIL[3]))}}
     frame = pd.concat([frame, pd.DataFrame(columns)], axis=1)
     history = run_dir / "history.csv"
     if history.exists():
@@ -159,6 +159,8 @@ def _pack_run(root: Path, run_dir: Path, keys: Keys, decision: Decision) -> tupl
     environment = _json(run_dir / "environment.json") or (result or {}).get("environment")
     record = {"key": key, "path": str(path), "decision": names, "terms": terms,
               "run": run, "result": result, "environment": environment}
+    if header and header[3:3 + d] != list(default_names(d)):  # the log's own names of the decision's columns
+        record["logged"] = header[3:3 + d]
     return record, frame
 
 
@@ -350,7 +352,7 @@ def _rows(frame: pd.DataFrame, record: dict) -> pd.DataFrame:
     for name, value in record["key"].items():
         mask &= (frame[name] == value).to_numpy()
     columns = ["evaluation"] + record["decision"] + [f"term {n}" for n in record["terms"]] + list(TAIL)
-    return frame.loc[mask, columns].sort_values("evaluation").reset_index(drop=True)
+    return frame.reindex(columns=columns).loc[mask].sort_values("evaluation").reset_index(drop=True)  # old: NaN
 
 
 def _ident(key: Mapping[str, Any]) -> tuple:
@@ -381,12 +383,13 @@ def unpack(out: str | Path, key: Mapping[str, Any], run_dir: str | Path | None =
     run_dir = out / record["path"] if run_dir is None else Path(run_dir)
     rows, run = _rows(experiment.frame, record), record["run"]
     log = EvaluationLog(run_dir, int(run["dim"]), int(run["budget"]), run, resume=False,
-                        term_names=tuple(record["terms"]))
+                        term_names=tuple(record["terms"]), decision_names=tuple(record.get("logged") or ()))
     try:
         X = rows[record["decision"]].to_numpy(dtype=np.float64)
         T = rows[[f"term {n}" for n in record["terms"]]].to_numpy(dtype=np.float64)
-        for k, (e, y, s, c) in enumerate(zip(rows["evaluation"], rows["y"], rows["seconds"], rows["continuity_error"])):
-            log.append(int(e) - 1, X[k], float(y), float(s), float(c), T[k])
+        for k, (e, y, s, c, f) in enumerate(zip(rows["evaluation"], rows["y"], rows["seconds"],
+                                                rows["continuity_error"], rows["flooding_outside"])):
+            log.append(int(e) - 1, X[k], float(y), float(s), float(c), T[k], float(f))
     finally:
         log.close()
     where = run_dir / "environment.json"

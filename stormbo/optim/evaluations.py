@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from stormbo.engine.errors import SimulationError
-from stormbo.optim.log import EvaluationLog, ResumeError
+from stormbo.optim.log import EvaluationLog, ResumeError, default_names
 from stormbo.progress import Progress
 
 if TYPE_CHECKING:
@@ -61,11 +61,15 @@ class OptimizationResult:
             for BO on a noisy objective (``deduplicate=False``) the evaluated decision of
             lowest model mean (see ``info["recommendation"]``).
         history: One row per evaluation: ``evaluation`` (1..budget), ``y``,
-            ``best_so_far``, ``x_0 .. x_{d-1}``, ``seconds`` (wall time of that
+            ``best_so_far``, the decision (one column per name of the env's
+            ``decision_names``, its link ids or its policy's parameter names; ``x_0 ..
+            x_{d-1}`` for an objective that does not name them), ``seconds`` (wall time of that
             evaluation; the only column that differs between runs of the same seed) and,
             for an :class:`~stormbo.envs.SWMMEnv`, ``continuity_error`` (SWMM's
             flow-routing continuity error of the run, percent) and ``flagged`` (it exceeds the env's
-            ``continuity_threshold``, default 10%: the run's numbers are doubtful).
+            ``continuity_threshold``, default 10%: the run's numbers are doubtful) and
+            ``flooding_outside`` (the volume flooded at nodes the objective does not charge,
+            model's volume unit; NaN for an evaluation read back from disk by a resumed run).
         optimizer: The optimizer's name (``bo``, ``ga``, ``ga-paper``, ``random``, ``tpe``).
         seed: The seed.
         info: Optimizer-specific plain data (e.g. BO's iterations). ``info["recommendation"]``
@@ -82,10 +86,12 @@ class OptimizationResult:
     optimizer: str
     seed: int
     info: dict = field(default_factory=dict)
+    decision_names: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
-        """Plain data (for ``result.json``)."""
-        return {
+        """Plain data (for ``result.json``): also the best and recommended decisions by name
+        (``{"O1": 0.3, ...}``) when the decision's columns are named."""
+        out = {
             "optimizer": self.optimizer,
             "seed": self.seed,
             "budget": len(self.history),
@@ -94,6 +100,11 @@ class OptimizationResult:
             "recommended_x": self.recommended_x.tolist(),
             "info": self.info,
         }
+        names = self.decision_names[:len(self.best_x)]
+        if len(names) == len(self.best_x):
+            out["best"] = dict(zip(names, self.best_x.tolist()))
+            out["recommended"] = dict(zip(names, self.recommended_x.tolist()))
+        return out
 
 
 
@@ -102,6 +113,21 @@ def _reports_results(objective: Any) -> bool:
     to a ``result_callback``, as an ``SWMMEnv`` does."""
     values = getattr(objective, "values", None)
     return callable(values) and "result_callback" in inspect.signature(values).parameters
+
+
+#: The history's other columns: a decision name among them is not used.
+RESERVED = ("evaluation", "y", "best_so_far", "seconds", "continuity_error", "flagged", "flooding_outside")
+
+
+def decision_names(objective: Any, d: int, term_names: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The names of the history's ``d`` decision columns: the objective's ``decision_names``
+    (an env's link ids, a policy's parameter names), else (or if they are not ``d`` distinct
+    names free of the other columns) ``x_0 .. x_{d-1}``."""
+    names = tuple(str(n) for n in (getattr(objective, "decision_names", None) or ()))
+    taken = set(RESERVED) | {f"term {n}" for n in term_names}
+    if len(names) != d or len(set(names)) != d or taken & set(names):
+        return default_names(d)
+    return names
 
 
 def reported_terms(objective: Any) -> tuple[str, ...]:
@@ -135,12 +161,15 @@ class Evaluations:
         d = bounds.shape[1]
         self.X, self.y, self.seconds = np.empty((0, d)), np.empty(0), []
         self.continuity_errors: list[float] = []  # SWMM's flow-routing error (%) per evaluation, NaN if unknown
+        self.flooding_outside: list[float] = []  # flooding at nodes the objective does not charge, NaN if unknown
         self.reports_continuity = _reports_results(objective)
         self.term_names: tuple[str, ...] = reported_terms(objective)
+        self.decision_names = decision_names(objective, d, self.term_names)
         self.terms = np.empty((0, len(self.term_names)))
         self.out, self.name = out, name
         self.n_simulated = 0
-        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names)
+        self.log = None if out is None else EvaluationLog(out, d, budget, config or {}, resume, self.term_names,
+                                                             self.decision_names)
         self.stored = {} if self.log is None else self.log.stored
         self.earlier_budgets: list[int] = [] if self.log is None else self.log.earlier_budgets
         self._best = math.inf
@@ -198,6 +227,7 @@ class Evaluations:
         self._check_bounds(X)
         first = self.n
         y, seconds, errors = np.full(len(X), np.nan), np.zeros(len(X)), np.full(len(X), np.nan)
+        outside = np.full(len(X), np.nan)
         terms = np.full((len(X), len(self.term_names)), np.nan)
         todo = []
         for i, x in enumerate(X):
@@ -211,19 +241,20 @@ class Evaluations:
                        else "the run's settings, software or machine changed")
                 raise ResumeError(f"evaluation {first + i + 1} on disk was x={stored[0].tolist()} but the resumed "
                                   f"run proposes x={x.tolist()}: {why}")
-            y[i], seconds[i], errors[i], terms[i] = stored[1], stored[2], stored[3], stored[4]
+            y[i], seconds[i], errors[i], terms[i], outside[i] = stored[1], stored[2], stored[3], stored[4], stored[5]
             self._progress(y[i])
 
-        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None) -> None:
+        def done(j: int, value: float, secs: float, error: float = math.nan, row: Any = None,
+                 flooded: float = math.nan) -> None:
             if not math.isfinite(value):
                 raise ValueError(f"the objective returned {value} for x={X[todo[j]].tolist()}")
             self.n_simulated += 1
             i = todo[j]
-            y[i], seconds[i], errors[i] = value, secs, error
+            y[i], seconds[i], errors[i], outside[i] = value, secs, error, flooded
             if row is not None:
                 terms[i] = np.asarray(row, dtype=np.float64).reshape(-1)
             if self.log is not None:
-                self.log.append(first + i, X[i], value, secs, error, terms[i])
+                self.log.append(first + i, X[i], value, secs, error, terms[i], flooded)
             self._progress(value)
 
         if todo:
@@ -232,15 +263,14 @@ class Evaluations:
             except SimulationError as exc:
                 saved = self.n + int(np.isfinite(y).sum())
                 where = f"; {saved} evaluations are saved in {self.out}, rerun with resume" if self.out else ""
-                raise SimulationError(
-                    f"evaluation {first + todo[getattr(exc, 'row', 0)] + 1} failed "
-                    f"(x={X[todo[getattr(exc, 'row', 0)]].tolist()}): {exc}{where}",
-                    code=exc.code, messages=exc.messages, settings=exc.settings,
-                ) from exc
+                row = todo[getattr(exc, "row", 0)]
+                exc.args = (f"evaluation {first + row + 1} failed (x={X[row].tolist()}): {exc}{where}",)
+                raise  # its own class (a SimulationTimeout stays one), the message naming the evaluation
         self.X = np.vstack([self.X, X])
         self.y = np.concatenate([self.y, y])
         self.seconds.extend(seconds.tolist())
         self.continuity_errors.extend(errors.tolist())
+        self.flooding_outside.extend(outside.tolist())
         self.terms = np.vstack([self.terms, terms])
         return y
 
@@ -266,7 +296,9 @@ class Evaluations:
             def report_result(j: int, result: Any) -> None:  # an SWMMEnv's whole Result: continuity, terms
                 reported.add(j)
                 row = getattr(result, "terms", None) if self.term_names else None
-                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row)
+                where = getattr(self.objective, "flooding_outside", None)
+                flooded = sum(where(result).values()) if callable(where) else math.nan
+                done(j, float(result.value), float(result.seconds), float(result.flow_routing_error), row, flooded)
 
             if self.reports_continuity:
                 values = self.objective.values(X, result_callback=report_result)
@@ -302,13 +334,15 @@ class Evaluations:
         """The history DataFrame (see :class:`OptimizationResult`)."""
         frame = pd.DataFrame({"evaluation": np.arange(1, self.n + 1), "y": self.y,
                               "best_so_far": np.minimum.accumulate(self.y) if self.n else self.y})
-        for j in range(self.X.shape[1]):
-            frame[f"x_{j}"] = self.X[:, j]
+        for j, name in enumerate(self.decision_names):
+            frame[name] = self.X[:, j]
         frame["seconds"] = self.seconds
         if self.reports_continuity:
             frame["continuity_error"] = self.continuity_errors
             flagged = getattr(self.objective, "flagged", None) or (lambda e: abs(e) > 10.0)
             frame["flagged"] = [bool(flagged(e)) for e in self.continuity_errors]
+            if callable(getattr(self.objective, "flooding_outside", None)):
+                frame["flooding_outside"] = self.flooding_outside
         return frame
 
     def result(self, seed: int, recommended: np.ndarray | None = None, info: dict | None = None) -> OptimizationResult:
@@ -329,7 +363,7 @@ class Evaluations:
             info.setdefault("recommendation", {"rule": "best evaluated", "evaluation": best + 1,
                                                "y": float(self.y[best])})
         return OptimizationResult(self.X[best].copy(), float(self.y[best]), np.asarray(recommended, dtype=np.float64),
-                                  self.history(), self.name, seed, info)
+                                  self.history(), self.name, seed, info, self.decision_names)
 
     def __enter__(self) -> Evaluations:
         return self

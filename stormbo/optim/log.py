@@ -1,10 +1,13 @@
 r"""The on-disk record of a run: its settings and its evaluations, as they complete.
 
 ``DIR/run.json`` holds the settings, ``DIR/evaluations.csv`` one line per evaluation (appended,
-flushed and synced as soon as it completes: ``evaluation, y, seconds, x_0 .. x_{d-1}``, then for an objective made of terms one column per term
-(``term NAME``: the term's value in that evaluation, e.g. ``term Flooding 1``), then
-``continuity_error``, SWMM's flow-routing continuity error in percent, ``nan`` for
-objectives that do not report one). A log is resumed only if it has exactly these columns.
+flushed and synced as soon as it completes): ``evaluation, y, seconds``, the decision (one
+column per name: an env's link ids or its policy's parameter names, else ``x_0 .. x_{d-1}``),
+then for an objective made of terms one column per term (``term NAME``: the term's value in
+that evaluation, e.g. ``term Flooding 1``), then ``continuity_error`` (SWMM's flow-routing
+continuity error in percent) and ``flooding_outside`` (the volume flooded at nodes the
+objective does not charge), ``nan`` for objectives that do not report them. A log is resumed
+only if it has exactly these columns (a log without ``flooding_outside`` reads it as ``nan``).
 
 A run found on disk is resumed only if its settings match the run asked for; its budget may
 be larger (the run is extended: ``run.json`` keeps the ``earlier_budgets``), never smaller.
@@ -45,7 +48,7 @@ class EvaluationLog:
             empty for an objective without terms.
 
     Attributes:
-        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}``
+        stored: ``{evaluation index (0-based): (x, y, seconds, continuity_error, terms, flooding_outside)}``
             read back from disk (``x``: ``d`` array, ``terms``: ``n_terms`` array).
         earlier_budgets: Budgets of the earlier runs this one extends (ascending).
         changed_environment: ``{key: (saved, now)}``: where this process's
@@ -56,9 +59,10 @@ class EvaluationLog:
     FILE = "evaluations.csv"
 
     def __init__(self, out: str | Path, d: int, budget: int, config: dict, resume: bool = False,
-                 term_names: tuple[str, ...] = ()):
+                 term_names: tuple[str, ...] = (), decision_names: tuple[str, ...] | None = None):
         out = Path(out)
         self.term_names = tuple(term_names)
+        self.decision_names = tuple(decision_names or default_names(d))
         out.mkdir(parents=True, exist_ok=True)
         self.out, self.stored, self.earlier_budgets, self.changed_environment = out, {}, [], {}
         log, run, where = out / self.FILE, out / "run.json", out / "environment.json"
@@ -80,7 +84,7 @@ class EvaluationLog:
             if saved_budget is not None and saved_budget < budget:
                 earlier.append(int(saved_budget))
             _truncate_partial_line(log)
-            self.stored = read_log(log, d, self.term_names) if log.exists() else {}
+            self.stored = read_log(log, d, self.term_names, self.decision_names) if log.exists() else {}
             if self.stored and max(self.stored) >= budget:
                 raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
             self.earlier_budgets = sorted(set(earlier))
@@ -95,11 +99,12 @@ class EvaluationLog:
         self._file = open(log, "a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            self._writer.writerow(_columns(d, self.term_names))
+            self._writer.writerow(_columns(d, self.term_names, self.decision_names))
             self._sync()
 
     def append(self, index: int, x: np.ndarray, value: float, seconds: float,
-               continuity_error: float = float("nan"), terms: np.ndarray | None = None) -> None:
+               continuity_error: float = float("nan"), terms: np.ndarray | None = None,
+               flooding_outside: float = float("nan")) -> None:
         """Write evaluation ``index`` (0-based) and sync it to disk (floats as ``repr``: exact);
         ``terms`` (``n_terms``) are the term values, ``nan`` when not given."""
         n = len(self.term_names)
@@ -107,7 +112,8 @@ class EvaluationLog:
         if terms.shape != (n,):
             raise ValueError(f"expected {n} term values, got shape {terms.shape}")
         self._writer.writerow([index + 1, repr(float(value)), repr(float(seconds))] + [repr(float(v)) for v in x]
-                              + [repr(float(v)) for v in terms] + [repr(float(continuity_error))])
+                              + [repr(float(v)) for v in terms]
+                              + [repr(float(continuity_error)), repr(float(flooding_outside))])
         self._sync()
 
     def close(self) -> None:
@@ -118,9 +124,9 @@ class EvaluationLog:
         os.fsync(self._file.fileno())
 
 
-def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
-             ) -> dict[int, tuple[np.ndarray, float, float, float, np.ndarray]]:
-    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error, terms)}`` from an
+def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None,
+             decision_names: tuple[str, ...] | None = None) -> dict[int, tuple[np.ndarray, float, float, float, np.ndarray]]:
+    r"""``{evaluation index (0-based): (x, y, seconds, continuity_error, terms, flooding_outside)}`` from an
     evaluations log (``x``: ``d`` array, ``terms``: ``n_terms`` array).
 
     Read with pandas with round-trip floats (every value exactly as written); a last line
@@ -131,6 +137,8 @@ def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
         d: Number of decision variables (columns ``x_0 .. x_{d-1}``).
         term_names: The objective's term names (columns ``term NAME``; ``()``: none);
             default None: the term columns the file has.
+        decision_names: The names of the ``d`` decision columns (an env's link ids);
+            default None: the ``d`` columns after ``seconds``, whatever their names.
 
     Raises:
         ResumeError: the log has other columns than ``evaluation, y, seconds, x_0 ..
@@ -146,21 +154,30 @@ def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
     frame = pd.read_csv(io.StringIO(text), **_ROUND_TRIP)
     if term_names is None:
         term_names = tuple(c[len("term "):] for c in frame.columns if c.startswith("term "))
-    columns = _columns(d, term_names)
+    columns = _columns(d, term_names, decision_names or tuple(frame.columns[3:3 + d]))
+    if list(frame.columns) == columns[:-1]:  # a log written before flooding outside the objective was kept
+        frame["flooding_outside"] = np.nan
     if list(frame.columns) != columns:
         raise ResumeError(f"{path} has the columns {list(frame.columns)}; a run of this objective writes {columns} "
                           f"(another objective's run, or one of another version of stormbo: start it again in "
                           f"another directory)")
     frame = frame.dropna(subset=columns[:3 + d])
     X = frame[columns[3:3 + d]].to_numpy(dtype=np.float64)
-    T = frame[columns[3 + d:-1]].to_numpy(dtype=np.float64).reshape(len(frame), len(term_names))
-    return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k]) for k, (e, v, s, c) in
-            enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"]))}
+    T = frame[columns[3 + d:-2]].to_numpy(dtype=np.float64).reshape(len(frame), len(term_names))
+    return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k], float(f)) for k, (e, v, s, c, f) in
+            enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"],
+                          frame["flooding_outside"]))}
 
 
-def _columns(d: int, term_names: tuple[str, ...] = ()) -> list[str]:
-    return ["evaluation", "y", "seconds"] + [f"x_{j}" for j in range(d)] + [f"term {n}" for n in term_names] + [
-        "continuity_error"]
+def default_names(d: int) -> tuple[str, ...]:
+    """``x_0 .. x_{d-1}``: the decision's columns when the objective does not name them."""
+    return tuple(f"x_{j}" for j in range(d))
+
+
+def _columns(d: int, term_names: tuple[str, ...] = (), decision_names: tuple[str, ...] | None = None) -> list[str]:
+    names = list(decision_names or default_names(d))
+    return (["evaluation", "y", "seconds"] + names + [f"term {n}" for n in term_names]
+            + ["continuity_error", "flooding_outside"])
 
 
 def _truncate_partial_line(path: Path) -> None:

@@ -39,6 +39,9 @@ class StormPairs:
         bounds = np.asarray(bounds.detach().cpu() if hasattr(bounds, "detach") else bounds, dtype=np.float64)
         self.bounds = np.column_stack([bounds, [0.0, float(env.storms.n_storms - 1)]])
         self.name = getattr(env, "name", type(env).__name__)
+        names = getattr(env, "decision_names", None)
+        #: The row's names: the env's decision, then ``storm``.
+        self.decision_names = (*names, "storm") if names else None
 
     def values(self, X: np.ndarray, callback: Any = None) -> np.ndarray:
         r"""``n`` performances of the ``n x (d + 1)`` rows ``X`` (``callback`` as for
@@ -56,7 +59,7 @@ class PairEvaluations(Evaluations):
     def history(self) -> pd.DataFrame:
         frame = super().history()
         d = self.X.shape[1] - 1
-        storm = frame.pop(f"x_{d}")
+        storm = frame.pop(self.decision_names[-1])  # ``storm``, or ``x_d`` for an env that names nothing
         frame.insert(3 + d, "storm", storm.astype(np.int64))
         return frame
 
@@ -64,7 +67,7 @@ class PairEvaluations(Evaluations):
         base = super().result(seed, recommended, info)
         d = self.X.shape[1] - 1
         return RiskResult(base.best_x[:d], base.best_y, base.recommended_x, base.history, base.optimizer, seed,
-                          base.info)
+                          base.info, base.decision_names[:d])
 
 
 @dataclass

@@ -18,8 +18,9 @@ class Beta(SWMMEnv):
     with ``dt_t`` pystorms' step lengths (``timing="pystorms"``), time-weighted. Pump P0
     has start-up/shut-off depths (1 and 0.5 ft), so SWMM switches it itself; ``SWMMEnv``
     finds them and, as pystorms does, sets the decision again before every routing step
-    (``env.reapply``), which keeps SWMM's switch to one step at most (held once, P0's
-    setting would not matter). Runs with ``THREADS 1`` (``SWMMEnv``'s default; the shipped
+    (``env.reapply``), so that SWMM's switch does not carry into the next step (held once,
+    P0's setting would not matter; SWMM still switches it inside the steps whose depth calls
+    for it). Runs with ``THREADS 1`` (``SWMMEnv``'s default; the shipped
     file asks for 4: the same results, several times slower in parallel). Decision: R2,
     P0, W0 in [0, 1].
     """

@@ -45,8 +45,9 @@ from stormbo.engine.inp import Network, read_network, resolve_inp
 from stormbo.envs.checks import check_reading, check_settable, did_you_mean
 from stormbo.envs.swmm import SWMMEnv
 from stormbo.objectives import Term
+from stormbo.scenarios.problem_rain import rain_and_dates
 
-__all__ = ["ProblemError", "load_problem", "problem_terms"]
+__all__ = ["ENV_KEYS", "KEYS", "ProblemError", "keys_markdown", "load_problem", "problem_terms"]
 
 #: The top-level keys of a problem file: ``key -> (required, what it holds)``.
 KEYS = {
@@ -56,6 +57,20 @@ KEYS = {
     "fixed": (False, "a table {link id = setting}"),
     "name": (False, "a name for tables and plots"),
     "policy": (False, "a [policy] table: name = a policy of stormbo.control.POLICIES, then its options"),
+    "storm": (False, "a [storm] table: the rain of the runs, a design storm, an event CSV or an ensemble CSV"),
+    "start": (False, "the simulation's start, 'MM/DD/YYYY HH:MM[:SS]' (START_DATE, START_TIME)"),
+    "end": (False, "the simulation's end, 'MM/DD/YYYY HH:MM[:SS]' (END_DATE, END_TIME)"),
+}
+#: The keys of a problem file that are options of :class:`SWMMEnv`: ``key -> (type, what it holds)``.
+ENV_KEYS = {
+    "overridden": (str, "what to do with a link SWMM switches itself: 'hold' or 'refuse' (default: hold pumps, "
+                        "refuse links set by rules)"),
+    "threads": (int, "SWMM's THREADS for the runs (default 1)"),
+    "control_step": (float, "with a [policy]: seconds between its control steps (default: the policy's, else 900)"),
+    "timeout": (float, "the most seconds one simulation may take (default: no limit)"),
+    "continuity_threshold": (float, "the flow-routing continuity error (percent) above which a run is flagged "
+                                    "(default 10)"),
+    "units": (str, "'US' or 'SI': the system the summaries show (default: the model's own)"),
 }
 _SCALARS = {str: "a string", float: "a number", int: "an integer", bool: "true or false"}
 
@@ -74,6 +89,21 @@ class ProblemError(ValueError):
         where = ", ".join(p for p in (table, None if key is None else f"key {key!r}") if p)
         super().__init__(f"{path}: {where + ': ' if where else ''}{message}")
         self.path, self.table, self.key = str(path), table, key
+
+
+def keys_markdown() -> str:
+    r"""The table of every key a problem file takes (top level, ``[storm]``, its ``design``), as
+    Markdown: what ``docs/problem-files.md`` shows (a test holds the two equal), so that the
+    docs and the parser cannot drift."""
+    from stormbo.scenarios.problem_rain import DESIGN_KEYS, STORM_KEYS
+
+    rows = ["| key | required | what |", "|---|---|---|"]
+    rows += [f"| `{k}` | {'yes' if required else 'no'} | {what} |" for k, (required, what) in KEYS.items()]
+    rows += [f"| `{k}` | no | {what} |" for k, (_, what) in ENV_KEYS.items()]
+    rows += [f"| `[storm]` `{k}` | no | {what} |" for k, what in STORM_KEYS.items()]
+    rows += [f"| `design` `{k}` | {'yes' if k == 'depth' else 'no'} | argument of "
+             f"`stormbo.storms.hyetographs.scs_hyetograph` |" for k in DESIGN_KEYS]
+    return "\n".join(rows) + "\n"
 
 
 def problem_terms() -> dict[str, type[Term]]:
@@ -123,13 +153,14 @@ def load_problem(path: str | os.PathLike, **options: Any) -> SWMMEnv:
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(path, f"not valid TOML: {exc}") from None
     for key in data:
-        if key not in KEYS:
-            raise ProblemError(path, f"unknown key; a problem file has {', '.join(KEYS)}", key=key)
+        if key not in KEYS and key not in ENV_KEYS:
+            raise ProblemError(path, f"unknown key; a problem file has {', '.join([*KEYS, *ENV_KEYS])}", key=key)
     for key, (required, what) in KEYS.items():
         if required and key not in data:
             raise ProblemError(path, f"missing: {what}", key=key)
 
     inp = _inp(path, data["inp"])
+    env_options = _env_options(path, data)
     network = read_network(resolve_inp(inp))
     where = Path(resolve_inp(inp)).name
     controls = _controls(path, data["controls"], network, where)
@@ -141,10 +172,47 @@ def load_problem(path: str | os.PathLike, **options: Any) -> SWMMEnv:
     name = data.get("name", path.stem)
     if not isinstance(name, str):
         raise ProblemError(path, f"expected a string, got {name!r}", key="name")
-    if "policy" in data:
-        policy = _policy(path, data["policy"], inp, controls)
-        return SWMMEnv(inp, objective, policy=policy, fixed=fixed or None, **{"name": name, **options})
-    return SWMMEnv(inp, controls, objective, fixed=fixed or None, **{"name": name, **options})
+    run_inp, ensemble, keep = rain_and_dates(resolve_inp(inp), data.get("storm"), data.get("start"),
+                                             data.get("end"), path.parent, lambda m, t, k: ProblemError(path, m, t, k))
+    changed = run_inp != resolve_inp(inp)
+    run_inp = run_inp if changed else inp
+    options = {"name": name, **env_options, **options}
+    try:
+        if ensemble:
+            if "policy" in data:
+                raise ProblemError(path, "a [policy] under a storm ensemble is built in Python "
+                                         "(StormEnsembleEnv); here, give one storm", key="policy")
+            options.pop("control_step", None)
+            from stormbo.envs.storm_env import StormEnsembleEnv
+
+            env = StormEnsembleEnv(run_inp, controls, objective, **ensemble, fixed=fixed or None, **options)
+        elif "policy" in data:
+            policy = _policy(path, data["policy"], inp, controls)
+            env = SWMMEnv(run_inp, objective, policy=policy, fixed=fixed or None, **options)
+        else:
+            options.pop("control_step", None)
+            env = SWMMEnv(run_inp, controls, objective, fixed=fixed or None, **options)
+    except ValueError as exc:
+        if isinstance(exc, ProblemError):
+            raise
+        key = next((k for k in ENV_KEYS if k in str(exc) and k in data), None)
+        raise ProblemError(path, str(exc), key=key) from None
+    keep(env)
+    if changed:
+        env.inp = inp  # the user's file; the runs read the copy with the storm and dates (env.run_inp)
+    return env
+
+
+def _env_options(path: Path, data: dict) -> dict[str, Any]:
+    """The problem file's options of :class:`SWMMEnv`, their types checked (their values by the env)."""
+    options = {}
+    for key, (kind, _) in ENV_KEYS.items():
+        if key in data:
+            value = data[key]
+            if not _is(value, kind):
+                raise ProblemError(path, f"expected {_SCALARS[kind]}, got {value!r}", key=key)
+            options[key] = kind(value)
+    return options
 
 
 # --- the parts --------------------------------------------------------------------------

@@ -47,8 +47,15 @@ def _swmm_statistics(inp, settings, nodes, links, tmp):
 
 
 def _loop_volume(frame, values, threshold=0.0):
-    """Volume above ``threshold``, one step at a time: the value after a step times its length."""
-    total, times, values = 0.0, list(frame.index), list(values)
+    """Volume above ``threshold``, one step at a time: the value after a step times its length,
+    by SWMM's clock (seconds since the start) when the frame has it, else by its index."""
+    total, values = 0.0, list(values)
+    if "clock" in frame:
+        clock = [0.0] + list(frame["clock"])
+        for k in range(len(values)):
+            total += max(float(values[k]) - threshold, 0.0) * (clock[k + 1] - clock[k])
+        return total
+    times = list(frame.index)
     for k in range(1, len(times)):
         total += max(float(values[k]) - threshold, 0.0) * (times[k] - times[k - 1]).total_seconds()
     return total

@@ -399,3 +399,28 @@ def test_one_simulation_gives_both_the_value_and_its_terms_which_sum_to_env_X_on
             for i, r in results.items():
                 assert r.value == values[i] == Y[i] and np.array_equal(r.terms, T[i])
         assert T[0, 2] > 0 and T[0, 0] == 0 and T[1, 0] > 0  # gamma closed leaves water in basin 1, open exceeds at O1
+
+
+def test_a_timeout_stops_a_run_keeps_the_finished_evaluations_and_the_run_resumes(tmp_path):
+    import time
+
+    from stormbo.engine import SimulationTimeout
+    from stormbo.optim import make_optimizer
+    from tests.engine.test_policy import OBJECTIVE
+    from tests.engine.test_pool import _network
+
+    inp = _network(tmp_path, 4)  # about a second a run
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match="timeout must be a positive finite number"):
+        SWMMEnv(inp, ["OR1", "W1"], OBJECTIVE, timeout=-1.0)
+    with SWMMEnv(inp, ["OR1", "W1"], OBJECTIVE, max_workers=1) as env:
+        t0 = time.perf_counter()
+        make_optimizer("random", env, 2, 0, out=out, progress=False).run()
+        untimed = (time.perf_counter() - t0) / 2
+    with SWMMEnv(inp, ["OR1", "W1"], OBJECTIVE, max_workers=1, timeout=untimed / 10) as env:
+        with pytest.raises(SimulationTimeout, match="evaluation 3 failed.*timeout of .* s.*2 evaluations are saved"):
+            make_optimizer("random", env, 3, 0, out=out, resume=True, progress=False).run()
+    assert len((out / "evaluations.csv").read_text().splitlines()) == 1 + 2  # header and the two finished
+    with SWMMEnv(inp, ["OR1", "W1"], OBJECTIVE, max_workers=1) as env:
+        result = make_optimizer("random", env, 3, 0, out=out, resume=True, progress=False).run()
+    assert len(result.history) == 3

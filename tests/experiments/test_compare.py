@@ -27,7 +27,7 @@ def test_the_tables_are_written_and_finished_runs_skipped(tmp_path, dask_client)
     evaluations, summary = compare("theta", ["bo", "random"], seeds=2, budget=5, client=dask_client, out=tmp_path)
     keys_once(evaluations, ["bo", "random"], [0, 1], 5)
     assert list(evaluations.columns[:5]) == ["optimizer", "seed", "evaluation", "y", "best_so_far"]
-    assert {"x_0", "x_1", "seconds"} <= set(evaluations.columns)
+    assert {"1", "2", "seconds", "flooding_outside"} <= set(evaluations.columns)  # theta's valves by link id
     assert summary["optimizer"].tolist() == ["bo", "random"]
     for name in ("evaluations.csv.gz", "runs.json", "summary.csv", "summary.md", "convergence.png"):
         assert (tmp_path / name).stat().st_size > 0

@@ -48,7 +48,7 @@ def test_the_experiment_runs_resumes_and_extends(tmp_path, dask_client):
     key = {"problem": "theta", "policy": "depth-rule", "optimizer": "random", "seed": 0}
     history = rows(read(out), key)  # the experiment's one table holds every run
     assert summary.iloc[3]["median"] == history["y"].min()
-    assert history.filter(like="param_").shape[1] == 6  # depth-rule: 3 parameters a valve
+    assert history[[f"{v} {p}" for v in "12" for p in ("below", "above", "depth")]].shape[1] == 6  # 3 a valve
     assert not (out / "theta" / "depth-rule" / "runs" / "random-0").exists()  # a finished run lives in the table
     other = pd.DataFrame([["gamma", "static", "bo", 30, 10, 136.7, 150.6, 38.1]], columns=SUMMARY_COLUMNS)
     pd.concat([other, pd.read_csv(out / "summary.csv")]).to_csv(out / "summary.csv", index=False)

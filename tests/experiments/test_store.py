@@ -54,7 +54,7 @@ def experiment(tmp_path_factory):
 def test_the_table_has_one_row_per_evaluation_with_the_decision_by_name(experiment):
     root, frame, runs = experiment
     assert list(frame.columns) == ["problem", "optimizer", "seed", "evaluation", "O1", "O2", "term a", "term b",
-                                   "term wall", "y", "seconds", "continuity_error"]
+                                   "term wall", "y", "seconds", "continuity_error", "flooding_outside"]
     assert [r["key"] for r in runs] == [{"problem": "parts", "optimizer": "bo", "seed": 0},
                                         {"problem": "parts", "optimizer": "random", "seed": 0},
                                         {"problem": "parts", "optimizer": "random", "seed": 1}]

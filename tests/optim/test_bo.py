@@ -60,7 +60,7 @@ def test_the_recommendation_of_a_deterministic_run_is_its_best_evaluation():
     with Theta() as env:
         result = BayesianOptimization(env, budget=8, seed=0, progress=False).run()
         y = result.history["y"].to_numpy()
-        X = result.history[["x_0", "x_1"]].to_numpy()
+        X = result.history[["1", "2"]].to_numpy()
         again = env.values(X)  # simulated again, serially, in a fresh call
         baseline = env.uncontrolled()
     assert np.array_equal(again, y)  # each history row carries its own decision's performance

@@ -183,7 +183,7 @@ def test_a_run_with_a_large_continuity_error_is_flagged_in_the_history_and_old_l
     with SWMMEnv(coarse, ["1", "2"], Theta().objective, max_workers=0) as env, Theta(max_workers=0) as theta:
         result = RandomSearch(env, budget=2, seed=0, out=tmp_path / "run", progress=False).run()
         h = result.history
-        errors = [env.report(x)["continuity"]["flow routing"] for x in h[["x_0", "x_1"]].to_numpy()]
+        errors = [env.report(x)["continuity"]["flow routing"] for x in h[["1", "2"]].to_numpy()]
         assert h["continuity_error"].tolist() == errors and h["flagged"].tolist() == [True, True]
         assert all(e < -1000.0 for e in errors)
         on_disk = pd.read_csv(tmp_path / "run" / "history.csv")
@@ -213,8 +213,8 @@ def test_the_terms_of_each_simulation_are_stored_persisted_and_read_back_on_resu
         assert [SumOfTerms.total(t) for t in ev.terms] == result.history["y"].tolist()
         assert np.array_equal(ev.terms, theta.terms(ev.X))
         log = pd.read_csv(tmp_path / "run" / "evaluations.csv")
-        assert list(log.columns) == (["evaluation", "y", "seconds", "x_0", "x_1"]
-                                     + [f"term {n}" for n in theta.term_names] + ["continuity_error"])
+        assert list(log.columns) == (["evaluation", "y", "seconds", "1", "2"]  # the valves by link id
+                                     + [f"term {n}" for n in theta.term_names] + ["continuity_error", "flooding_outside"])
         log = log.sort_values("evaluation")  # written in completion order
         assert np.array_equal(log[[f"term {n}" for n in theta.term_names]].to_numpy(), ev.terms)
         longer = RandomSearch(theta, budget=4, seed=1, out=tmp_path / "run", resume=True, progress=False)

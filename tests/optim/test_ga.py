@@ -63,7 +63,7 @@ def test_real_ga_stays_inside_bounds_that_are_not_the_unit_cube(branin):
 def test_ga_on_an_env_in_batches():
     with Theta() as env:
         result = GeneticAlgorithm(env, budget=8, seed=0, population=4, progress=False).run()
-        X = result.history[["x_0", "x_1"]].to_numpy()
+        X = result.history[["1", "2"]].to_numpy()  # theta's valves, by link id
         again = env.values(X)  # simulated again in one fresh call
         baseline = env.uncontrolled()
     assert np.array_equal(again, result.history["y"].to_numpy())  # rows kept their own performance

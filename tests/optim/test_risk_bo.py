@@ -36,12 +36,12 @@ def test_budget_counts_simulations_and_the_history_names_each_storm(env, run):
     optimizer, result, _ = run
     assert isinstance(result, RiskResult) and optimizer.last_evaluations.n_simulated == BUDGET
     history = result.history
-    assert len(history) == BUDGET and list(history.columns[:5]) == ["evaluation", "y", "best_so_far", "x_0", "storm"]
+    assert len(history) == BUDGET and list(history.columns[:5]) == ["evaluation", "y", "best_so_far", "1", "storm"]
     assert history["storm"].dtype == np.int64 and history["storm"].between(0, 4).all()
     # each row is the simulation of its (decision, storm) pair: simulated again, independently
-    again = env.storm_values(history[["x_0"]].to_numpy(), history["storm"].to_numpy())
+    again = env.storm_values(history[["1"]].to_numpy(), history["storm"].to_numpy())
     assert np.array_equal(again, history["y"].to_numpy())
-    assert result.recommended_x.shape == (1,) and result.recommended_x[0] in set(history["x_0"])
+    assert result.recommended_x.shape == (1,) and result.recommended_x[0] in set(history["1"])
     assert 1.0 - 0.05 <= result.risk <= math.e**2 + 0.05
     assert result.info["features"] == ["depth"]  # SCS Type II storms: the peak is proportional to the depth
 
@@ -87,11 +87,11 @@ def test_q_decisions_an_iteration_each_under_its_storm(env, tmp_path):
     history = result.history
     assert len(history) == 11 and result.info["iterations"] == 2  # the 5-point design, then 3 + 3
     design = RiskAwareBO(env, 5, 0, **options).run().history  # the design does not depend on q
-    assert np.array_equal(history[["x_0", "storm"]].to_numpy()[:5], design[["x_0", "storm"]].to_numpy())
+    assert np.array_equal(history[["1", "storm"]].to_numpy()[:5], design[["1", "storm"]].to_numpy())
     for batch in (history.iloc[5:8], history.iloc[8:11]):
-        assert not batch.duplicated(["x_0", "storm"]).any()  # a pair twice in a batch would teach nothing
+        assert not batch.duplicated(["1", "storm"]).any()  # a pair twice in a batch would teach nothing
         assert batch["storm"].between(0, 4).all()
-    again = env.storm_values(history[["x_0"]].to_numpy(), history["storm"].to_numpy())
+    again = env.storm_values(history[["1"]].to_numpy(), history["storm"].to_numpy())
     assert np.array_equal(again, history["y"].to_numpy())
     assert json.loads((tmp_path / "q3" / "run.json").read_text())["q"] == 3
     resumed = RiskAwareBO(env, 11, 0, q=3, out=tmp_path / "q3", resume=True, **options)
@@ -115,18 +115,18 @@ def test_the_last_simulations_verify_the_incumbent_under_new_storms(env, tmp_pat
     for i in range(6, 9):  # each verification row: an earlier decision under a storm new to it
         assert X[i, 0] in X[:6, 0]
     history = result.history
-    times = (history["x_0"] == result.recommended_x[0]).sum()
+    times = (history["1"] == result.recommended_x[0]).sum()
     assert times >= 2 and result.info["recommendation"]["storms_simulated"] == times
     assert "verified" in result.info["recommendation"]["rule"]
     assert json.loads((tmp_path / "v" / "run.json").read_text())["n_verify"] == 3
     # the default: a tenth of the budget; a run extended to a larger budget verifies at each end
     short = RiskAwareBO(env, 10, 0, out=tmp_path / "e", **options)
     first = short.run().history
-    assert short.n_verify(10) == 1 and first["x_0"].iloc[-1] in set(first["x_0"].iloc[:-1])
+    assert short.n_verify(10) == 1 and first["1"].iloc[-1] in set(first["1"].iloc[:-1])
     longer = RiskAwareBO(env, 12, 0, out=tmp_path / "e", resume=True, **options)
     extended = longer.run().history
     assert longer.last_evaluations.n_simulated == 2 and same_history(extended.iloc[:10], first)
-    assert extended["x_0"].iloc[-1] in set(extended["x_0"].iloc[:-1])
+    assert extended["1"].iloc[-1] in set(extended["1"].iloc[:-1])
     with pytest.raises(ValueError, match="n_verify must be an integer in"):
         RiskAwareBO(env, 12, 0, n_init=5, n_verify=8)
 

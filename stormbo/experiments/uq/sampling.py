@@ -54,7 +54,7 @@ def bo_samples(
     result = optimizer.run()
     storms = np.asarray(env.drawn, dtype=np.int64)
     history = result.history
-    X = history[[c for c in history.columns if c.startswith("x_")]].to_numpy(dtype=np.float64)
+    X = history[list(env.decision_names)].to_numpy(dtype=np.float64)
     y = history["y"].to_numpy(dtype=np.float64)
     if len(storms) != len(y):  # pragma: no cover - every evaluation is simulated here
         raise RuntimeError(f"{len(storms)} storm draws for {len(y)} evaluations")
