@@ -84,7 +84,10 @@ class EvaluationLog:
             if saved_budget is not None and saved_budget < budget:
                 earlier.append(int(saved_budget))
             _truncate_partial_line(log)
-            self.stored = read_log(log, d, self.term_names, self.decision_names) if log.exists() else {}
+            # any names of the decision's columns: a log of an earlier version (x_0 ..) resumes too
+            self.stored = read_log(log, d, self.term_names) if log.exists() else {}
+            if log.exists() and self.stored and _header(log) != _columns(d, self.term_names, self.decision_names):
+                self._rewrite(log, d)  # its values exactly, under today's columns
             if self.stored and max(self.stored) >= budget:
                 raise ResumeError(f"{log} holds {max(self.stored) + 1} evaluations, more than the budget {budget}")
             self.earlier_budgets = sorted(set(earlier))
@@ -115,6 +118,20 @@ class EvaluationLog:
                               + [repr(float(v)) for v in terms]
                               + [repr(float(continuity_error)), repr(float(flooding_outside))])
         self._sync()
+
+    def _rewrite(self, log: Path, d: int) -> None:
+        """Write the stored evaluations again, in evaluation order, under today's columns (a log
+        written before the decision was named or ``flooding_outside`` was kept)."""
+        tmp = log.with_name(log.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(_columns(d, self.term_names, self.decision_names))
+            for i, (x, y, s, c, t, o) in sorted(self.stored.items()):
+                writer.writerow([i + 1, repr(float(y)), repr(float(s))] + [repr(float(v)) for v in x]
+                                + [repr(float(v)) for v in t] + [repr(float(c)), repr(float(o))])
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, log)
 
     def close(self) -> None:
         self._file.close()
@@ -167,6 +184,11 @@ def read_log(path: str | Path, d: int, term_names: tuple[str, ...] | None = None
     return {int(e) - 1: (X[k], float(v), float(s), float(c), T[k], float(f)) for k, (e, v, s, c, f) in
             enumerate(zip(frame["evaluation"], frame["y"], frame["seconds"], frame["continuity_error"],
                           frame["flooding_outside"]))}
+
+
+def _header(log: Path) -> list[str]:
+    with open(log, newline="") as f:
+        return next(csv.reader(f), [])
 
 
 def default_names(d: int) -> tuple[str, ...]:
