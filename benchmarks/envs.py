@@ -39,7 +39,7 @@ from stormbo.engine.inp import resolve_inp
 from stormbo.engine.run import run
 from stormbo.scenarios import Beta, Epsilon, Gamma, Zeta
 
-ORACLE = Path(__file__).resolve().parents[1] / "tests" / "envs" / "pystorms_oracle.py"
+ORACLE = Path(__file__).resolve().parents[1] / "tests" / "oracles" / "pystorms_oracle.py"
 SCENARIOS = {"gamma": Gamma, "epsilon": Epsilon, "beta": Beta, "zeta": Zeta}
 
 

@@ -90,3 +90,20 @@ def test_plot_response_under_a_policy_adds_the_settings_it_set():
         assert fig.get_suptitle() == "theta: DepthRule"
     finally:
         plt.close(fig)
+
+
+def test_plot_convergence_draws_the_uncontrolled_value_and_the_best_known():
+    from stormbo.plotting import plot_convergence
+
+    runs = [pd.DataFrame({"evaluation": [1, 2, 3], "best_so_far": [9.0, 5.0, 4.0 + k]}) for k in range(3)]
+    fig = plot_convergence({"bo": runs}, uncontrolled=20.0, best_known=3.5, unit="ft3")
+    try:
+        (ax,) = fig.axes
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert labels == ["bo (median, IQR; 3 seeds)", "uncontrolled (20)", "best known (3.5)"]
+        median, uncontrolled, best = ax.get_lines()
+        assert list(median.get_ydata()) == [9.0, 5.0, 5.0]  # the median of 4, 5, 6 at the last evaluation
+        assert list(uncontrolled.get_ydata()) == [20.0, 20.0] and list(best.get_ydata()) == [3.5, 3.5]
+        assert ax.get_ylabel() == "best performance so far (ft3); lower is better"
+    finally:
+        plt.close(fig)

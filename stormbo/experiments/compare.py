@@ -168,6 +168,8 @@ def compare(
     options = options or {}
     with build_env(problem, max_workers=0) as env:  # a clear error now, before any cluster starts
         name, names, flagged = env.name, list(env.decision_names), env.flagged
+        # the baseline of the figure: one simulation of the network as written (not under a storm ensemble)
+        baseline = env.uncontrolled() if out is not None and getattr(env, "storms", None) is None else None
         saved = _Saved(out, record, {"problem": name, **(keys or {})}, names)
         for optimizer in optimizers:
             for seed in seeds:
@@ -221,7 +223,7 @@ def compare(
                                  simulated={f"{o}-{s}": n for (o, s), n in simulated.items()})
         if out is not None:
             saved.invocation(simulated, evaluations.attrs["wall_seconds"])
-            _write(root, name, evaluations, summary, budget)
+            _write(root, name, evaluations, summary, budget, baseline)
     return evaluations, summary
 
 
@@ -311,7 +313,8 @@ def _tidy(results: dict, optimizers: list[str], seeds: list[int]) -> pd.DataFram
     return frame
 
 
-def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFrame, budget: int) -> None:
+def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFrame, budget: int,
+           baseline: float | None = None) -> None:
     import matplotlib.pyplot as plt
 
     from stormbo.plotting import plot_convergence
@@ -321,6 +324,6 @@ def _write(root: Path, name: str, evaluations: pd.DataFrame, summary: pd.DataFra
     histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
     n_seeds = evaluations["seed"].nunique()
     fig = plot_convergence(histories, title=f"{name}: {n_seeds} seeds, {budget} simulations each",
-                           best_known=float(evaluations["y"].min()))
+                           best_known=float(evaluations["y"].min()), uncontrolled=baseline)
     fig.savefig(root / "convergence.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
