@@ -387,3 +387,14 @@ def test_check_export_and_the_flag_of_flooding_outside_the_objective(tmp_path):
     assert _objective_alone(str(exported)) == pytest.approx(result["best_y"], rel=1e-9)  # SWMM alone
     out = stormbo("export", str(root / "examples" / "creek.toml"), "--actions", "0.5", "--out", str(exported))
     assert out.returncode == 2 and "X has 1 columns but creek has 2 controls" in out.stderr
+
+
+def test_compare_takes_held_out_seeds_by_range():
+    from stormbo.cli.parser import _parse, seeds
+
+    args = _parse(["compare", "theta", "--optimizers", "random", "--seeds", "1000-1002,1010", "--out", "x"])
+    assert seeds(args.seeds) == [1000, 1001, 1002, 1010]
+    assert seeds("3") == [0, 1, 2]  # a count: seeds 0 .. N-1, as before
+    for bad in ("0", "5-3", "1,1", "a"):
+        with pytest.raises(ValueError, match="--seeds"):
+            seeds(bad)

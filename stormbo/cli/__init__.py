@@ -7,7 +7,7 @@ the work is the library's::
     stormbo optimize gamma|PROBLEM.toml --optimizer bo|ga|ga-paper|random|tpe --budget 30 --seed 0 --out DIR
         [--resume] [--policy constant-flow|equal-filling|schedule|depth-rule] [OPTIONS OF THE OPTIMIZER]
     stormbo optimize uncertain-theta --optimizer risk-bo [--risk cvar] [--alpha 0.9] [--n-verify K] --out DIR
-    stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30 --budget 30
+    stormbo compare gamma|PROBLEM.toml --optimizers bo,ga,random --seeds 30|1000-1029 --budget 30
         [--workers K | --scheduler ADDR] --out DIR [OPTIONS OF THE OPTIMIZERS]
     stormbo uq --out DIR [--storms 20] [--valves 101] [--budget 200] [--uniform 200] [--seed 0]
                [--risk-budget 100] [--alpha 0.9]

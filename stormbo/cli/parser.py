@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from stormbo.validation import choice, integer
+from stormbo.validation import choice, integer, seed_list
 
 PROBLEM_HELP = "a scenario from `stormbo scenarios` or a problem file (.toml)"
 POLICY_HELP = ("a policy from `stormbo scenarios` (e.g. constant-flow, equal-filling) setting the controls during "
@@ -69,7 +69,8 @@ def parser(options: dict[str, list] | None = None) -> argparse.ArgumentParser:
     comp = commands.add_parser("compare", help="many seeds x many optimizers on Dask, with tables and plots")
     comp.add_argument("scenario", help=PROBLEM_HELP)
     comp.add_argument("--optimizers", default="bo,ga,random", help="comma-separated (default bo,ga,random)")
-    comp.add_argument("--seeds", type=int, default=30, help="seeds 0..N-1 (default 30)")
+    comp.add_argument("--seeds", default="30",
+                      help="N: seeds 0..N-1 (default 30); or seeds and ranges, e.g. 1000-1029 (held-out seeds)")
     comp.add_argument("--budget", type=int, default=30, help="simulations per run (default 30)")
     where = comp.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, help="processes of the embedded Dask cluster")
@@ -112,7 +113,7 @@ def _parse(argv: list[str]) -> argparse.Namespace:
         integer(first.budget, "--budget")
         integer(first.seed, "--seed", low=0)
     else:
-        integer(first.seeds, "--seeds")
+        first.seeds = seeds(first.seeds)
         integer(first.budget, "--budget")
     from stormbo.optim.options import optimizer_options  # after the checks: stormbo.optim imports pandas
     from stormbo.optim.registry import OPTIMIZERS
@@ -124,6 +125,13 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     given = {k[len("option "):]: v for k, v in vars(args).items() if k.startswith("option ")}
     args.options = {n: {o.name: given[o.name] for o in options[n] if o.name in given} for n in names}
     return args
+
+
+def seeds(text: str) -> list[int]:
+    """``--seeds``: ``N`` (seeds ``0 .. N-1``), or seeds and inclusive ranges (``1000-1029,1040``)."""
+    if str(text).strip().isdigit():
+        return list(range(integer(int(text), "--seeds")))
+    return seed_list(text, "--seeds")
 
 
 def _add_options(command: argparse.ArgumentParser, options: dict[str, list] | None) -> None:

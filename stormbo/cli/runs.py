@@ -9,6 +9,7 @@ import textwrap
 import numpy as np
 
 from stormbo.cli.decision import _decision, _make_env, _policy_name, report_checks
+from stormbo.cli.parser import seeds
 
 
 def one_torch_thread() -> None:
@@ -130,7 +131,7 @@ def compare_command(args: argparse.Namespace) -> int:
     from stormbo.experiments import compare
 
     optimizers = [o.strip() for o in args.optimizers.split(",") if o.strip()]
-    evaluations, _ = compare(args.scenario, optimizers, args.seeds, args.budget, client=args.scheduler,
+    evaluations, _ = compare(args.scenario, optimizers, seeds(args.seeds), args.budget, client=args.scheduler,
                              out=args.out, workers=args.workers, options={n: o for n, o in args.options.items() if o})
     out = Path(args.out)
     print((out / "summary.md").read_text())
