@@ -72,8 +72,7 @@ def plot_response(env: SWMMEnv, controlled: pd.DataFrame, uncontrolled: pd.DataF
                             if np.isfinite(limit):
                                 ax.axhline(limit, color="C3", ls="--", lw=1, label="band")
             elif kind == "flow" and isinstance(item, LoadingExceedance):
-                both(ax, {k: item.loading({**{r: f[r.label].to_numpy() for r in item.readings},
-                                           **{r: np.array([env.network.flow_code]) for r in item.final_readings}})
+                both(ax, {k: item.loading({r: f[r.label].to_numpy() for r in item.readings}, env.network.flow_units)
                           for k, f in (("c", controlled), ("u", uncontrolled))})
                 ax.set_title(f"{item.pollutant} load at {item.node}")
                 ax.set_ylabel("load (kg/s)")

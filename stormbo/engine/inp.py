@@ -85,11 +85,6 @@ class Network:
         return "ft3" if self.length_units == "ft" else "m3"
 
     @property
-    def flow_code(self) -> int:
-        """SWMM's code of the flow units (``stormbo.objectives.units.CODES``)."""
-        return ("CFS", "GPM", "MGD", "CMS", "LPS", "MLD").index(self.flow_units)
-
-    @property
     def m3_per_s(self) -> float:
         """Cubic metres per second in one flow unit."""
         return _M3_PER_S[self.flow_units]

@@ -117,8 +117,7 @@ def summarize(env: Any, frame: pd.DataFrame, units: str | None = None) -> pd.Ser
             label = f"volume above {term.threshold * k_q:g} {q_name} at {term.link} ({vol})"
             above[label] = rows.setdefault(label, _integral(frame, flow - term.threshold) * per_second)
         elif isinstance(term, LoadingExceedance):
-            load = term.loading({**{r: frame[r.label].to_numpy() for r in term.readings},
-                                 **{r: np.array([env.network.flow_code]) for r in term.final_readings}})
+            load = term.loading({r: frame[r.label].to_numpy() for r in term.readings}, flow_units)
             rows.setdefault(f"peak load at {term.node} (kg/s)", float(load.max()))
             rows.setdefault(f"load above {term.threshold:g} kg/s at {term.node} (kg)",
                             _integral(frame, load - term.threshold))

@@ -8,7 +8,7 @@ from typing import Mapping
 import numpy as np
 
 from stormbo.objectives.base import MG_PER_L_CFS_TO_KG_PER_S, Objective, Reading, Term
-from stormbo.objectives.units import FLOW_UNITS, flow_units_of, length_unit, litres_per_second
+from stormbo.objectives.units import FLOW_UNITS, flow_units_in, length_unit, litres_per_second
 
 
 class FlowExceedance(Term):
@@ -115,13 +115,17 @@ class LoadingExceedance(Term):
         self.final_readings = () if self.factor is not None else (FLOW_UNITS,)
         super().__init__()
 
-    def loading(self, series: Mapping[Reading, np.ndarray]) -> np.ndarray:
-        """Per-step load (kg/s with the default factor), ``n_steps``; ``series`` holds
-        :data:`~stormbo.objectives.units.FLOW_UNITS` too when ``factor`` is None."""
-        c, q = (series[r] for r in self.readings[:2])
+    def loading(self, series: Mapping[Reading, np.ndarray], flow_units: str | None = None) -> np.ndarray:
+        """Per-step load (kg/s with the default factor), ``n_steps``. With the default
+        ``factor`` it needs the model's flow units: :data:`~stormbo.objectives.units.FLOW_UNITS`
+        in ``series`` (as a run gives it), or ``flow_units`` (e.g. ``env.network.flow_units``,
+        for a :meth:`SWMMEnv.simulate` frame: ``term.loading({r: frame[r.label] for r in
+        term.readings}, env.network.flow_units)``)."""
+        c, q = (np.asarray(series[r], dtype=np.float64) for r in self.readings[:2])
         factor = self.factor
         if factor is None:
-            litres = litres_per_second(flow_units_of(series[FLOW_UNITS][-1]))
+            units = flow_units if flow_units is not None else flow_units_in(series, f"{type(self).__name__} (its factor)")
+            litres = litres_per_second(units)
             if litres == 28.3168:  # CFS: pystorms' exact order of operations
                 return c * q * 28.3168 / 10**6
             factor = litres / 1e6

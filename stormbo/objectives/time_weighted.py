@@ -10,7 +10,7 @@ import numpy as np
 
 from stormbo.objectives.base import Reading, Term, _Timed
 from stormbo.objectives.per_step import LoadingExceedance
-from stormbo.objectives.units import FLOW_UNITS, flow_units_of, length_unit, volume_per_flow_second, volume_unit
+from stormbo.objectives.units import FLOW_UNITS, flow_units_in, length_unit, volume_per_flow_second, volume_unit
 
 
 class _Volume(_Timed):
@@ -23,7 +23,7 @@ class _Volume(_Timed):
         super()._setup(reading, timing, *more)
 
     def _volume_per(self, series) -> float:
-        return volume_per_flow_second(flow_units_of(series[FLOW_UNITS][-1])) if self.time_weighted else 1.0
+        return volume_per_flow_second(flow_units_in(series, type(self).__name__)) if self.time_weighted else 1.0
 
     def unit(self, flow_units: str) -> str:
         return volume_unit(flow_units) if self.time_weighted else "penalty"

@@ -15,9 +15,11 @@ knowing the network beforehand.
 
 from __future__ import annotations
 
+from typing import Any
+
 from stormbo.objectives.base import Reading
 
-__all__ = ["CODES", "FLOW_UNITS", "SYSTEMS", "check_units", "flow_units_of", "length_unit", "litres_per_second",
+__all__ = ["CODES", "FLOW_UNITS", "SYSTEMS", "check_units", "flow_units_in", "flow_units_of", "length_unit", "litres_per_second",
            "system_of", "to_system", "volume_per_flow_second", "volume_unit"]
 
 #: SWMM's flow units, in the order of its codes (``swmm.toolkit.shared_enum.FlowUnits``).
@@ -32,9 +34,18 @@ _VOLUME = {"US": 1.0, "SI": 0.02832}  # m3 or ft3 per ft3 (Ucf[VOLUME])
 _LENGTH = {"US": 1.0, "SI": 0.3048}  # m or ft per ft (Ucf[LENGTH])
 
 
-def flow_units_of(code: float) -> str:
-    """The flow units' name from SWMM's code (:data:`FLOW_UNITS`' value)."""
-    return CODES[int(code)]
+def flow_units_of(code: float | str) -> str:
+    """The flow units' name from SWMM's code (:data:`FLOW_UNITS`' value), or from the name itself."""
+    return check_units(code) if isinstance(code, str) else CODES[int(code)]
+
+
+def flow_units_in(series: Any, who: str) -> str:
+    """The flow units a series of readings holds under :data:`FLOW_UNITS` (as a run gives them);
+    a ValueError saying how to add them to a series of your own."""
+    if FLOW_UNITS not in series:
+        raise ValueError(f"{who} needs the model's flow units: add FLOW_UNITS to the series, e.g. "
+                         "{**series, FLOW_UNITS: [env.network.flow_units]}")
+    return flow_units_of(series[FLOW_UNITS][-1])
 
 
 def system_of(flow_units: str) -> str:

@@ -59,3 +59,13 @@ def test_a_time_weighted_term_is_a_volume_in_the_models_system(units):
     weighted = VolumeExceedance("W", 0.0, weight=7.48)
     assert weighted.unit(units) == volume_unit(units)  # a term's unit: before its weight
     assert Objective.unit(weighted, units) == f"weighted {volume_unit(units)}"  # as a performance
+
+
+def test_a_series_of_your_own_names_its_flow_units_or_is_told_how():
+    q = np.array([1.0, 2.0])
+    series = {CLOCK: np.array([10.0, 20.0]), Reading("link", "W", "flow"): q}
+    with pytest.raises(ValueError, match=r"VolumeExceedance needs the model's flow units: add FLOW_UNITS"):
+        VolumeExceedance("W", 0.0).value(series)
+    by_name = VolumeExceedance("W", 0.0).value({**series, FLOW_UNITS: ["MGD"]})  # the name, or SWMM's code
+    assert by_name == VolumeExceedance("W", 0.0).value({**series, FLOW_UNITS: np.array([2.0])})
+    assert by_name == pytest.approx(30.0 * volume_per_flow_second("MGD"), rel=1e-15)
