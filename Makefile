@@ -40,17 +40,20 @@ bench: setup
 # docs/results.md: the full tables, every optimizer of the registry; each experiment keeps its runs in one
 # table (results/*/evaluations.csv.gz, runs.json): finished runs are read back, unfinished ones resume
 ALL_OPTIMIZERS := bo,ga,ga-paper,random,tpe,optuna-gp,cmaes,ax,hebo,smac
-# epsilon's 30 seeds: BO, the paper's GA (the paper's pair) and the strongest peer of its 10-seed table
+# epsilon's 30 seeds: BO, the paper's GA (the paper's pair) and the strongest peer of its 10-seed table;
+# results/heldout/: the same comparisons on seeds from 1000 on, which no A/B of BO's defaults used
 EPSILON_30 := bo,ga-paper,hebo
 results: setup
 	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 30 --budget 30 --out results/gamma
 	$(VENV)/bin/stormbo compare epsilon --optimizers $(ALL_OPTIMIZERS) --seeds 10 --budget 30 --out results/epsilon
 	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 30 --budget 30 --out results/epsilon
+	$(VENV)/bin/stormbo compare gamma --optimizers $(ALL_OPTIMIZERS) --seeds 1000-1029 --budget 30 --out results/heldout/gamma
+	$(VENV)/bin/stormbo compare epsilon --optimizers $(EPSILON_30) --seeds 1000-1009 --budget 30 --out results/heldout/epsilon
 	$(VENV)/bin/stormbo uq --out results/uq
 	$(PY) benchmarks/control.py --out results/control
 	$(PY) -m stormbo.experiments.risk theta
 	$(PY) -m stormbo.experiments.risk gamma
-	$(PY) benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md
+	$(PY) benchmarks/results.py results/gamma results/epsilon results/heldout/gamma results/heldout/epsilon results/uq results/control results/risk > docs/results.md
 
 # the documentation (docs/): Sphinx with MyST, the API reference from the docstrings; warnings are errors
 DOCS_STAMP := $(VENV)/.docs-installed

@@ -1,27 +1,24 @@
-"""A/B of BO variants on full optimization runs over a development suite, paired by seed.
+"""A/B of BO variants on full optimization runs over the development suite, paired by seed.
 
-    nice -n 19 python benchmarks/bo_ab.py [--variants base,map,composite-mc128] [--problems gamma,theta,...]
-                                          [--seeds 0-9] [--jobs 2] [--out results/ab] [--table-only]
+    nice -n 19 python benchmarks/bo_ab.py --variants default,mc256 [--problems gamma,theta-depth-rule,...]
+                                          [--seeds 0-9] [--jobs 2] [--out results/ab/suite] [--table-only]
 
 A variant is a set of options of ``BayesianOptimization`` (or a function of the problem
 that returns them, e.g. a warm start at the centre of its bounds); the first one named is
-the baseline. The suite: the paper's gamma (budget 30), pystorms' theta (cheap, 2 valves,
-budget 20), and three synthetic problems written here in plain numpy that share what makes
-the stormwater objectives hard: penalty plateaus (a region where the objective is a large
-constant, like a flooded basin), step penalties (water left at the end) and values over
-many orders of magnitude, in 5 to 8 dimensions. Their minimizers are not at the centre of
-the box or at its upper corner (the "all open" decision of a network), so a variant that
-only helps on gamma because of where gamma's optimum lies shows it here.
+the baseline. The suite (``suite.py``): static decisions and closed-loop policies on
+pystorms' networks and synthetic problems with penalty cliffs, d = 2 to 13; each problem
+has its budget and its number of seeds (``--seeds`` overrides them for all).
 
-Every (variant, problem, seed) run is persisted by the optimizer itself
-(``OUT/PROBLEM/VARIANT/seed-S``: ``run.json``, ``evaluations.csv``, ``history.csv``,
-``result.json``); a run with a ``result.json`` is skipped, a killed one resumed. The tables
-(one per problem, markdown): the best value after the budget over seeds (median, mean,
-std), the share of seeds within 2x of the best value any run found on that problem, the
-paired two-sided Wilcoxon signed-rank p against the baseline and the wins / losses / ties
-against it seed by seed; then one table of the whole suite, on the ratios of each run's
-best to the baseline's of the same problem and seed (a variant wins on the suite, not on
-one problem). Each worker process runs one torch thread and simulates in-process.
+Runs go into one table in ``OUT`` (:mod:`stormbo.experiments.store`: ``evaluations.csv.gz``
+and ``runs.json``, keyed by problem, variant and seed) as each finishes; a run under way
+lives in ``OUT/runs/PROBLEM/VARIANT/seed-S`` and is resumed from there (or from the table)
+when the command is repeated. The tables (one per problem, markdown): the best value after
+the budget over seeds (median, mean, std), the share of seeds within 2x of the best value
+any run found on that problem, the paired two-sided Wilcoxon signed-rank p against the
+baseline and the wins / losses / ties against it seed by seed; then one table of the
+whole suite, on the ratios of each run's best to the baseline's of the same problem and
+seed (a variant wins on the suite, not on one problem). Each worker process runs one torch
+thread and simulates in-process.
 """
 
 from __future__ import annotations
@@ -30,167 +27,17 @@ import argparse
 import json
 import math
 import multiprocessing
+import signal
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from suite import DEFAULT_SUITE, EXPENSIVE, PROBLEMS, make_problem
+from synthetic import SYNTHETIC, SYNTHETIC_TERMS
 
 from stormbo.validation import seed_list
-
-# --- synthetic problems (plain numpy; minimize; bounds [0, 1]^d) ---------------------------
-
-
-class Synthetic:
-    """``f(X)``: ``n x d`` in ``[0, 1]^d`` -> ``n x 1`` (lower is better), numpy only."""
-
-    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray]):
-        self.name, self.f = name, f
-        self.bounds = np.stack([np.zeros(d), np.ones(d)])
-
-    def __call__(self, X: Any) -> np.ndarray:
-        return self.f(_array(X)).reshape(-1, 1)
-
-
-class SyntheticTerms(Synthetic):
-    """A :class:`Synthetic` that is a known sum of named terms (``term_names``,
-    ``terms(X) -> n x n_terms``), as an ``SWMMEnv`` is; ``f(X)`` is unchanged (the terms sum
-    to it up to float rounding), so runs of variants that ignore the terms are the same."""
-
-    def __init__(self, name: str, d: int, f: Callable[[np.ndarray], np.ndarray],
-                 terms: Callable[[np.ndarray], np.ndarray], term_names: tuple[str, ...]):
-        super().__init__(name, d, f)
-        self._terms, self.term_names = terms, tuple(term_names)
-
-    def terms(self, X: Any) -> np.ndarray:
-        return self._terms(_array(X))
-
-
-def _array(X: Any) -> np.ndarray:
-    return np.atleast_2d(np.asarray(X.detach().cpu() if hasattr(X, "detach") else X, dtype=np.float64))
-
-
-def _basins_flow(X: np.ndarray):
-    """Per basin of :func:`basins`: its release and the excess over its capacity (``n x 6``
-    each; the excess > 0 where the basin floods)."""
-    load = np.array([0.8, 0.6, 0.9, 0.5, 0.7, 0.6])
-    cap = np.array([0.9, 0.8, 1.0, 0.8, 1.0, 1.2])
-    release, excess = np.zeros_like(X), np.zeros_like(X)
-    upstream = np.zeros(len(X))
-    for i in range(X.shape[1]):
-        inflow = load[i] + upstream
-        release[:, i] = np.minimum(3.0 * X[:, i], inflow)
-        excess[:, i] = inflow - release[:, i] - cap[i]
-        upstream = release[:, i]
-    return release, excess
-
-
-def basins(X: np.ndarray) -> np.ndarray:
-    """Six basins in series (d = 6), a caricature of gamma: basin i holds inflow ``load_i``
-    plus what basin i-1 releases; opening x_i releases up to ``3 x_i`` units. Release above
-    0.5 costs 100 per unit (a hinge, the flow exceedance); storage above capacity floods (1e4
-    per unit plus a plateau of 1e6 per flooded basin); an opening under 0.12 leaves water
-    (a 1e3 step). 6% of uniform decisions flood nothing; the best of 4e5 uniform draws is
-    54.5 (openings 0.16 - 0.25), the centre 521, the upper corner 1031."""
-    release, excess = _basins_flow(X)
-    total = np.zeros(len(X))
-    for i in range(X.shape[1]):
-        flood = np.maximum(excess[:, i], 0.0)
-        total += 100.0 * np.maximum(release[:, i] - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0)
-        total += 1e3 * (X[:, i] < 0.12)
-    return total + 1.0
-
-
-def basins_terms(X: np.ndarray) -> np.ndarray:
-    """The terms of :func:`basins`, ``n x 7``: one per basin (its exceedance, flooding,
-    flooded plateau and water-left step, as gamma's three terms per basin) and the offset 1."""
-    release, excess = _basins_flow(X)
-    flood = np.maximum(excess, 0.0)
-    terms = np.ones((len(X), X.shape[1] + 1))  # the last column: the offset 1
-    terms[:, :-1] = 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e6 * (flood > 0) + 1e3 * (X < 0.12)
-    return terms
-
-
-def basins_penalty_terms(X: np.ndarray) -> np.ndarray:
-    """:func:`basins` as ``n x 13`` terms: per basin its costs (exceedance, flooding per
-    unit, the water-left step), then per basin its flooded plateau (1e6: a penalty), then
-    the offset 1; the same sum."""
-    release, excess = _basins_flow(X)
-    flood = np.maximum(excess, 0.0)
-    costs = 100.0 * np.maximum(release - 0.5, 0.0) + 1e4 * flood + 1e3 * (X < 0.12)
-    return np.hstack([costs, 1e6 * (flood > 0), np.ones((len(X), 1))])
-
-
-_SHIFT5 = np.array([0.31, 0.62, 0.27, 0.71, 0.44])
-
-
-def ackley_plateau(X: np.ndarray) -> np.ndarray:
-    """Shifted Ackley in d = 5 (minimum 0 at ``_SHIFT5``, on [-5, 5] scaled to the box), plus
-    a flooding-like plateau 1e5 + 1e5 * depth where ``x_0 + x_1 < 0.7`` (about a quarter of
-    the box; the minimizer lies 0.23 from its edge)."""
-    Z = 10.0 * (X - _SHIFT5)
-    d = X.shape[1]
-    a = -20.0 * np.exp(-0.2 * np.sqrt((Z**2).sum(1) / d)) - np.exp(np.cos(2 * np.pi * Z).sum(1) / d) + 20.0 + math.e
-    depth = np.maximum(0.7 - X[:, 0] - X[:, 1], 0.0)
-    return np.maximum(a, 0.0) + (depth > 0) * (1e5 + 1e5 * depth)
-
-
-_SHIFT8 = np.array([0.23, 0.58, 0.81, 0.36, 0.64, 0.19, 0.47, 0.72])
-
-
-def levy_heavy(X: np.ndarray) -> np.ndarray:
-    """Shifted Levy in d = 8 (minimum at ``_SHIFT8``) through ``10 ** (levy / 10)``: values
-    from 1 to ~1e7 (a heavy tail), plus a plateau of 1e9 where the sum of the first three
-    inputs exceeds 2.1 (the minimizer's sum is 1.62)."""
-    W = 1.0 + 10.0 * (X - _SHIFT8) / 4.0
-    levy = (np.sin(np.pi * W[:, 0]) ** 2
-            + (((W[:, :-1] - 1) ** 2) * (1 + 10 * np.sin(np.pi * W[:, :-1] + 1) ** 2)).sum(1)
-            + (W[:, -1] - 1) ** 2 * (1 + np.sin(2 * np.pi * W[:, -1]) ** 2))
-    return 10.0 ** (levy / 10.0) + 1e9 * (X[:, :3].sum(1) > 2.1)
-
-
-def ackley_terms(X: np.ndarray) -> np.ndarray:
-    """:func:`ackley_plateau` as ``n x 2`` terms: the Ackley part, then the plateau."""
-    depth = np.maximum(0.7 - X[:, 0] - X[:, 1], 0.0)
-    return np.stack([ackley_plateau(X) - (depth > 0) * (1e5 + 1e5 * depth), (depth > 0) * (1e5 + 1e5 * depth)], 1)
-
-
-def levy_terms(X: np.ndarray) -> np.ndarray:
-    """:func:`levy_heavy` as ``n x 2`` terms: the Levy part, then the 1e9 plateau."""
-    plateau = 1e9 * (X[:, :3].sum(1) > 2.1)
-    return np.stack([levy_heavy(X) - plateau, plateau], 1)
-
-
-SYNTHETIC = {"basins6": (basins, 6), "ackley5": (ackley_plateau, 5), "levy8": (levy_heavy, 8),
-             "basins6c": (basins, 6), "ackley5c": (ackley_plateau, 5), "levy8c": (levy_heavy, 8)}
-#: synthetic problem -> (its terms, their names): those that are a known sum of terms.
-SYNTHETIC_TERMS = {"basins6": (basins_terms, tuple(f"basin {i + 1}" for i in range(6)) + ("offset",))}
-#: synthetic problem -> (terms, names): the same functions as sums of terms, their penalty
-#: plateaus terms of their own (the suite of the composite variants).
-SYNTHETIC_TERMS.update({
-    "basins6c": (basins_penalty_terms, tuple(f"basin {i + 1}" for i in range(6))
-                 + tuple(f"flooded {i + 1}" for i in range(6)) + ("offset",)),
-    "ackley5c": (ackley_terms, ("ackley", "plateau")),
-    "levy8c": (levy_terms, ("levy", "plateau")),
-})
-
-#: problem -> budget.
-PROBLEMS = {"gamma": 30, "theta": 20, "basins6": 30, "ackley5": 30, "levy8": 30,
-            "basins6c": 30, "ackley5c": 30, "levy8c": 30,  # the composite suite: --problems ...
-            "epsilon": 30}  # epsilon (d = 11, ~7 s a simulation) only when named: --problems epsilon
-DEFAULT_SUITE = ["gamma", "theta", "basins6", "ackley5", "levy8"]
-
-
-def make_problem(name: str) -> Any:
-    if name in SYNTHETIC:
-        f, d = SYNTHETIC[name]
-        if name in SYNTHETIC_TERMS:
-            return SyntheticTerms(name, d, f, *SYNTHETIC_TERMS[name])
-        return Synthetic(name, d, f)
-    from stormbo.scenarios import make_env
-
-    return make_env(name, max_workers=0)  # simulate in the worker process itself
-
 
 # --- variants ---------------------------------------------------------------------------
 
@@ -202,6 +49,10 @@ def _centre_open(problem: Any) -> dict:
 
 #: variant -> options of BayesianOptimization, or a function of the problem returning them.
 VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
+    "default": {},  # BO's defaults as they are
+    "mc256": {"mc_samples": 256},  # 256 quasi-MC samples in the acquisition (composite BO's first default)
+    "tr": {"trust_region": True},  # the acquisition over TuRBO-1's trust region around the best evaluation
+    "no-tr": {"trust_region": False},  # over the whole box
     "base": {"model_options": {"priors": None}, "composite": False},  # BO's default until the MAP A/B
     "map": {"model_options": {"priors": "dim-scaled"}, "composite": False},  # the default until composite
     "centre-open": lambda p: {**_centre_open(p), "composite": False},
@@ -244,48 +95,143 @@ def _init_worker() -> None:
 
 
 def run_one(task: tuple[str, str, int, str]) -> tuple[str, str, int, float, float]:
-    """Run (or resume) one (variant, problem, seed) into its directory; its best value."""
+    """Run (or resume) one (variant, problem, seed) in its directory; its best value."""
     import warnings
 
     from stormbo.optim import BayesianOptimization
 
-    variant, problem_name, seed, out = task
+    variant, problem_name, seed, where = task
     if problem_name not in _PROBLEMS:
         _PROBLEMS[problem_name] = make_problem(problem_name)
     problem = _PROBLEMS[problem_name]
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # third-party warnings would flood the log of a long A/B
-        result = BayesianOptimization(problem, budget=PROBLEMS[problem_name], seed=seed, out=out, resume=True,
-                                      progress=False, **options(variant, problem)).run()
+        result = BayesianOptimization(problem, budget=PROBLEMS[problem_name].budget, seed=seed, out=where,
+                                      resume=True, progress=False, **options(variant, problem)).run()
     return variant, problem_name, seed, result.best_y, time.perf_counter() - t0
 
 
 def run_dir(out: Path, problem: str, variant: str, seed: int) -> Path:
-    return out / problem / variant / f"seed-{seed}"
+    return out / "runs" / problem / variant / f"seed-{seed}"
 
 
-def seconds_per_iteration(path: Path) -> float:
-    """A finished run's mean wall time of one BO iteration (fit and acquisition), from its
-    ``result.json``."""
-    return float(json.loads((path / "result.json").read_text())["info"]["seconds_per_iteration"])
+def key(problem: str, variant: str, seed: int) -> dict:
+    return {"problem": problem, "variant": variant, "optimizer": "bo", "seed": seed}
 
 
-def best_of(path: Path) -> float | None:
-    result = path / "result.json"
-    return json.loads(result.read_text())["best_y"] if result.exists() else None
+class Stored:
+    """The runs of ``OUT``'s table: their results by (problem, variant, seed)."""
+
+    def __init__(self, out: Path):
+        from stormbo.experiments import store
+
+        self.out, self.store = out, store
+        runs = store.read(out).runs if (out / store.RUNS).exists() else []
+        self.result = {(r["key"]["problem"], r["key"]["variant"], r["key"]["seed"]): r["result"] for r in runs}
+
+    def has(self, problem: str, variant: str, seed: int) -> bool:
+        return (problem, variant, seed) in self.result
+
+    def best(self, problem: str, variant: str, seed: int) -> float | None:
+        result = self.result.get((problem, variant, seed))
+        return None if result is None else float(result["best_y"])
+
+    def seconds_per_iteration(self, problem: str, variant: str, seed: int) -> float | None:
+        """A finished run's mean wall time of one BO iteration (fit and acquisition), if known."""
+        seconds = self.result[(problem, variant, seed)]["info"]["seconds_per_iteration"]
+        return None if seconds is None else float(seconds)
+
+    def save(self, problem: str, variant: str, seed: int) -> None:
+        """Pack a run's directory into the table (in place of its old rows); a finished run's
+        directory is removed."""
+        import fcntl
+        import shutil
+
+        where = run_dir(self.out, problem, variant, seed)
+        with open(where / "run.json") as f:
+            dim = int(json.load(f)["dim"])
+        self.out.mkdir(parents=True, exist_ok=True)
+        with open(self.out / ".lock", "w") as lock:  # two A/Bs may share a table (e.g. epsilon's beside the rest)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            self.store.save(self.out, [(where, key(problem, variant, seed), _logged_names(where, dim))])
+            self.__init__(self.out)
+        if (where / "result.json").exists():
+            shutil.rmtree(where)
+
+    def unpack(self, problem: str, variant: str, seed: int) -> None:
+        """Write an unfinished run of the table back into its directory, to be resumed."""
+        self.store.unpack(self.out, key(problem, variant, seed), run_dir(self.out, problem, variant, seed))
+
+
+def reuse(stored: Stored, source: Path, problem: str, variant: str, seeds: list[int]) -> list[int]:
+    """Put into the table, as runs of ``variant``, the finished BO runs of another experiment's
+    table (``source``: e.g. ``results/control``, keyed by problem, policy, optimizer, seed) of the
+    same problem and seeds whose settings are the variant's (``run.json`` but for the budget),
+    cut to the suite's budget: BO's first ``b`` evaluations are its run of budget ``b`` (the same
+    design of 5 points, the same seed at every iteration). Their seconds per iteration are not
+    known for the cut run (None). Returns the seeds taken."""
+
+    from stormbo.experiments import store
+    from stormbo.optim import BayesianOptimization
+
+    spec = PROBLEMS[problem]
+    if not spec.scenario or not (source / store.RUNS).exists():
+        return []
+    experiment, taken = store.read(source), []
+    for seed in seeds:
+        if stored.has(problem, variant, seed):
+            continue
+        wanted = {"problem": spec.scenario, "optimizer": "bo", "seed": seed}
+        found = [r for r in experiment.runs if all(r["key"].get(k) == v for k, v in wanted.items())
+                 and r["key"].get("policy", "static") == (spec.policy or "static")]  # a comparison has no policy
+        if len(found) != 1:
+            continue
+        record = found[0]
+        if problem not in _PROBLEMS:
+            _PROBLEMS[problem] = make_problem(problem)
+        env = _PROBLEMS[problem]
+        asked = BayesianOptimization(env, budget=spec.budget, seed=seed, **options(variant, env)).config()
+        saved = dict(record["run"])
+        if record["result"] is None or saved.pop("budget") < spec.budget or {**saved, "budget": spec.budget} != asked:
+            continue
+        rows = store.rows(experiment, record["key"]).head(spec.budget)
+        best = int(rows["y"].to_numpy().argmin())
+        result = {"best_y": float(rows["y"].iloc[best]), "best_x": rows[record["decision"]].iloc[best].tolist(),
+                  "info": {"seconds_per_iteration": None},
+                  "cut_from": {"experiment": source.as_posix(), "key": record["key"], "budget": record["run"]["budget"]}}
+        new_key = key(problem, variant, seed)
+        new = {**record, "key": new_key, "path": run_dir(Path("."), problem, variant, seed).as_posix(),
+               "run": asked, "result": result}
+        frame = rows.copy()
+        for name, value in reversed(list(new_key.items())):
+            frame.insert(0, name, value)
+        old = store.read(stored.out) if (stored.out / store.RUNS).exists() else None
+        merged = store.merge((old.frame, old.runs), (frame, [new])) if old is not None else (frame, [new])
+        store.write(stored.out, *merged, old.invocations if old is not None else [])
+        stored.__init__(stored.out)
+        taken.append(seed)
+    return taken
+
+
+def _logged_names(where: Path, dim: int) -> list[str]:
+    """The decision's column names as the run's log has them."""
+    import pandas as pd
+
+    return pd.read_csv(where / "evaluations.csv", nrows=0).columns.tolist()[3:3 + dim]
 
 
 # --- tables -------------------------------------------------------------------------------
 
 
-def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str:
+def table(stored: Stored, problem: str, variants: list[str], seeds: list[int]) -> str:
     from scipy.stats import wilcoxon
 
-    best = {v: {s: best_of(run_dir(out, problem, v, s)) for s in seeds} for v in variants}
+    best = {v: {s: stored.best(problem, v, s) for s in seeds} for v in variants}
     known = min((y for v in variants for y in best[v].values() if y is not None), default=None)
     base = variants[0]
-    lines = [f"### {problem} (budget {PROBLEMS[problem]}; best value found by any run: "
+    spec = PROBLEMS[problem]
+    lines = [f"### {problem} ({spec.kind}, d = {spec.dim}, budget {spec.budget}; best value found by any run: "
              f"{'-' if known is None else f'{known:.6g}'})", "",
              "| variant | seeds | median | mean | std | within 2x of best | Wilcoxon p vs " + base
              + " | wins / losses / ties vs " + base + " | s / BO iteration (median of runs) |",
@@ -295,7 +241,8 @@ def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str
         if not len(ys):
             lines.append(f"| {v} | 0 | | | | | | | |")
             continue
-        spi = [seconds_per_iteration(run_dir(out, problem, v, s)) for s in seeds if best[v][s] is not None]
+        spi = [t for s in seeds if best[v][s] is not None
+               for t in [stored.seconds_per_iteration(problem, v, s)] if t is not None]
         within = f"{np.mean(ys <= 2 * known):.0%}" if known is not None and known > 0 else ""
         p = wl = ""
         if v != base:
@@ -308,11 +255,11 @@ def table(out: Path, problem: str, variants: list[str], seeds: list[int]) -> str
                     p = f"{wilcoxon(a, b).pvalue:.2g}"
         std = ys.std(ddof=1) if len(ys) > 1 else 0.0
         lines.append(f"| {v} | {len(ys)} | {np.median(ys):.6g} | {ys.mean():.6g} | {std:.6g} | {within} | {p} | {wl} "
-                     f"| {np.median(spi):.3g} |")
+                     f"| {np.median(spi) if spi else float('nan'):.3g} |")
     return "\n".join(lines)
 
 
-def suite_table(out: Path, problems: list[str], variants: list[str], seeds: list[int]) -> str:
+def suite_table(stored: Stored, problems: list[str], variants: list[str], seeds: dict[str, list[int]]) -> str:
     """Every (problem, seed) pair of the suite at once: the ratio of each variant's best to
     the baseline's (the problems' scales differ by orders of magnitude, ratios do not)."""
     from scipy.stats import wilcoxon
@@ -325,8 +272,8 @@ def suite_table(out: Path, problems: list[str], variants: list[str], seeds: list
         logs, won, lost = [], 0, 0
         for p in problems:
             mine = []
-            for s in seeds:
-                a, b = best_of(run_dir(out, p, v, s)), best_of(run_dir(out, p, base, s))
+            for s in seeds[p]:
+                a, b = stored.best(p, v, s), stored.best(p, base, s)
                 if a is not None and b is not None and a > 0 and b > 0:
                     mine.append(math.log10(a / b))
             logs.extend(mine)
@@ -346,41 +293,74 @@ def suite_table(out: Path, problems: list[str], variants: list[str], seeds: list
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--variants", default="map,composite-mc128")
-    parser.add_argument("--problems", default=",".join(DEFAULT_SUITE))
-    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--variants", default="default,mc256")
+    parser.add_argument("--problems", default=",".join(DEFAULT_SUITE),
+                        help=f"comma-separated (default: the cheap suite; {', '.join(EXPENSIVE)} when named)")
+    parser.add_argument("--seeds", default=None, help="e.g. 0-9 (default: each problem's own count)")
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", default="results/ab")
+    parser.add_argument("--out", default="results/ab/suite")
     parser.add_argument("--table-only", action="store_true")
+    parser.add_argument("--reuse", default=None,
+                        help="other experiments' tables (e.g. results/control,results/gamma) whose finished BO runs "
+                             "with the first variant's settings are taken as its runs, cut to the budget")
+    parser.add_argument("--pack", action="store_true",
+                        help="pack the runs under way (OUT/runs/...) into the table, to commit them, and stop")
     args = parser.parse_args()
-    variants, problems, seeds = args.variants.split(","), args.problems.split(","), seed_list(args.seeds)
+    variants, problems = args.variants.split(","), args.problems.split(",")
     for name in variants:
         if name not in VARIANTS:
             parser.error(f"unknown variant {name!r}; one of {', '.join(VARIANTS)}")
     for name in problems:
         if name not in PROBLEMS:
             parser.error(f"unknown problem {name!r}; one of {', '.join(PROBLEMS)}")
+    seeds = {p: seed_list(args.seeds) if args.seeds else list(range(PROBLEMS[p].seeds)) for p in problems}
     out = Path(args.out)
     for v in variants:
         for p in problems:
             if not applies(v, p):
                 print(f"skipping {v} on {p}: the problem has no terms", flush=True)
+    stored = Stored(out)
+    if args.pack:
+        for where in sorted((out / "runs").glob("*/*/seed-*/run.json")):
+            problem, variant, seed = where.parts[-4], where.parts[-3], int(where.parts[-2][len("seed-"):])
+            stored.save(problem, variant, seed)
+            print(f"packed {problem} {variant} seed {seed}")
+        return
+    if args.reuse:  # no simulation: runs read from another table
+        import fcntl
+
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            stored.__init__(out)
+            for source in args.reuse.split(","):
+                for p in problems:
+                    taken = reuse(stored, Path(source), p, variants[0], seeds[p])
+                    if taken:
+                        print(f"{p} {variants[0]}: seeds {taken} taken from {source}", flush=True)
     # seeds outermost: whatever is finished when the run is stopped is paired across variants
-    tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in seeds for p in problems for v in variants
-             if best_of(run_dir(out, p, v, s)) is None and applies(v, p)]
+    order = sorted({s for p in problems for s in seeds[p]})
+    tasks = [(v, p, s, str(run_dir(out, p, v, s))) for s in order for p in problems if s in seeds[p]
+             for v in variants if stored.best(p, v, s) is None and applies(v, p)]
+    for v, p, s, where in tasks:  # an unfinished run of the table, not on disk: resumed from the table
+        if stored.has(p, v, s) and not (Path(where) / "run.json").exists():
+            stored.unpack(p, v, s)
     if tasks and not args.table_only:
+        # killed (SIGTERM), the pool's workers go too: no orphan goes on writing into a run's directory
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
         print(f"{len(tasks)} runs to do", flush=True)
         t0 = time.perf_counter()
         with multiprocessing.get_context("spawn").Pool(args.jobs, initializer=_init_worker) as pool:
             for k, (v, p, s, y, secs) in enumerate(pool.imap_unordered(run_one, tasks), 1):
+                stored.save(p, v, s)
                 print(f"[{k}/{len(tasks)} {time.perf_counter() - t0:.0f} s] {p} {v} seed {s}: {y:.6g} "
                       f"({secs:.0f} s)", flush=True)
     for p in problems:
         print()
-        print(table(out, p, variants, seeds))
+        print(table(stored, p, variants, seeds[p]))
     if len(variants) > 1:
         print()
-        print(suite_table(out, problems, variants, seeds))
+        print(suite_table(stored, problems, variants, seeds))
 
 
 if __name__ == "__main__":

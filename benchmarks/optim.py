@@ -1,17 +1,20 @@
-"""BO's own cost per iteration (fit + acquisition) against one simulation.
+"""BO's own time per iteration against one simulation of the problem, on the SWMM problems of the A/B suite.
 
-    python benchmarks/optim.py [--repeats 3]
+    python benchmarks/optim.py [--problems gamma,epsilon-constant-flow,...] [--variants no-tr,tr,mc256]
+                               [--repeats 3]
 
-At n = 30 evaluations, d = 4 (gamma) and d = 11 (epsilon): the seconds of one
-``BayesianOptimization.propose`` (model fit, then ``optimize_acqf`` of LogEI with its default
-restarts and raw samples), for the homoscedastic GP and the MLH-GP, measured side by side
-with one gamma simulation (``stormbo.engine.run.run``, in this process), on one torch
-thread by default (as the CLI and the harness's workers fit: ``--threads`` to change it), and grey-box
-(``composite=True``: the default with 128 MC samples, its joint fit to convergence, 256 MC
-samples) BO against the scalar GP on the evaluations of BO's seed-0 runs in ``results/gamma`` and
-``results/epsilon``, and the default's mean over the 25 iterations of a whole epsilon run. Data:
-uniform decisions on the real scenarios (the
-cache of ``benchmarks/outcome_transform.py`` when present, else simulated now).
+The rule BO's defaults are held to: an iteration (the fit and the acquisition's optimization)
+takes at most half of one simulation of the problem, or 1.5 s where a simulation takes under
+3 s. Per problem of ``suite.py``: the median of ``repeats`` simulations of decisions of a
+committed run (in this process), then one ``BayesianOptimization.propose`` per variant of
+``bo_ab.py`` on the run's first ``n`` evaluations (with their terms), for ``n`` at the start,
+the middle and the end of a run of the problem's budget; their mean is the time of an
+iteration over a whole run. Variants are interleaved, on one torch thread (as BO fits).
+Times are the process's CPU seconds (``time.process_time``: on a quiet machine the wall
+time of one-threaded work; beside other jobs, much less inflated than the wall time). The
+evaluations: the A/B suite's table (``results/ab/suite``, variant ``no-tr``, seed 0), else
+the closed-loop experiment's (``results/control``) or the comparison's (``results/gamma``,
+``results/epsilon``) BO run of seed 0.
 """
 
 import argparse
@@ -19,99 +22,90 @@ import time
 from pathlib import Path
 
 import numpy as np
-from machine import header  # benchmarks/ is on sys.path when run as a script
-from outcome_transform import samples  # benchmarks/ is on sys.path when run as a script
+from bo_ab import VARIANTS, options  # benchmarks/ is on sys.path when run as a script
+from machine import header
+from suite import PROBLEMS, make_problem
 
-from stormbo.engine.run import run
-from stormbo.optim.bo import BayesianOptimization
-from stormbo.scenarios import Epsilon, Gamma
+from stormbo.experiments.store import find, read, rows
+from stormbo.optim.bo import BayesianOptimization, default_n_init
 
 ROOT = Path(__file__).resolve().parents[1]
+SWMM = [name for name, p in PROBLEMS.items() if p.kind != "synthetic"]
+
+
+def limit(sim: float) -> float:
+    """The most an iteration may take next to a simulation of ``sim`` seconds."""
+    return 0.5 * sim if sim >= 3.0 else 1.5
+
+
+def evaluations(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """``X`` (``n x d``), ``y`` (``n``), the terms (``n x n_terms``) of a committed run of
+    the problem, and where they come from."""
+    spec = PROBLEMS[name]
+    policy = spec.policy or "static"
+    sources = [("ab/suite", {"problem": name, "variant": "no-tr", "seed": 0}),
+               ("ab/suite", {"problem": name, "variant": "default", "seed": 0}),
+               ("control", {"problem": spec.scenario, "policy": policy, "optimizer": "bo", "seed": 0}),
+               (spec.scenario, {"problem": spec.scenario, "optimizer": "bo", "seed": 0})]
+    for where, key in sources:
+        if not (ROOT / "results" / where / "runs.json").exists() or (where == spec.scenario and spec.policy):
+            continue
+        experiment = read(ROOT / "results" / where)
+        try:
+            record = find(experiment.runs, key)
+        except KeyError:
+            continue
+        frame = rows(experiment, record["key"])
+        X = frame[record["decision"]].to_numpy(dtype=np.float64)
+        terms = frame[[f"term {t}" for t in record["terms"]]].to_numpy(dtype=np.float64)
+        return X, frame["y"].to_numpy(dtype=np.float64), terms, f"results/{where}"
+    raise LookupError(f"{name}: no committed BO run of seed 0 (run benchmarks/bo_ab.py on it first)")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--problems", default=",".join(SWMM))
+    parser.add_argument("--variants", default="no-tr,tr,mc256")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=1,
-                        help="torch threads (default 1, as the CLI and the harness's workers fit)")
     args = parser.parse_args()
     import torch
 
-    torch.set_num_threads(args.threads)
-    print(f"torch threads: {torch.get_num_threads()}")
-    gamma = Gamma()
-    data = {}
-    for env, n in ((gamma, 80), (Epsilon(), 60)):
-        with env:
-            X, y = samples(env, n)
-        data[env.dim] = (X[:30], y[:30], env)
-    sim = []
-    for k in range(args.repeats):
-        t0 = time.perf_counter()
-        run(gamma._task(np.random.default_rng(k).random(4)))
-        sim.append(time.perf_counter() - t0)
-    sim = float(np.median(sim))
-    print(f"one gamma simulation: {sim:.3f} s (median of {args.repeats})")
-    print(f"{'d':>3} {'model':<7}{'s/iteration':>12}{'x gamma sim':>13}")
-    for d, (X, y, env) in data.items():
-        for model in ("gp", "mlhgp"):
-            bo = BayesianOptimization(env, budget=31, seed=0, model=model, composite=False)  # the scalar GP
-            times = []
-            for k in range(args.repeats):
-                t0 = time.perf_counter()
-                bo.propose(X, y, q=1, iteration=k)
-                times.append(time.perf_counter() - t0)
-            t = float(np.median(times))
-            print(f"{d:>3} {model:<7}{t:>12.3f}{t / sim:>13.2f}")
-    composite_cost(args.repeats, sim)
-
-
-def composite_cost(repeats: int, sim: float) -> None:
-    """Grey-box BO's time per iteration against the scalar GP's, side by side (interleaved),
-    at n = 30 on the evaluations (with their terms) of BO's seed-0 run of the committed
-    comparison (``results/gamma``, ``results/epsilon``): composite BO (the default: its joint
-    fit capped at 150 L-BFGS-B steps, 128 MC samples), fitted to convergence, with 256 MC samples."""
-    from stormbo.experiments.store import read, rows
-    from stormbo.scenarios import make_env
-
-    for name in ("gamma", "epsilon"):
-        if not (ROOT / "results" / name / "runs.json").exists():
-            print(f"{name}: no committed comparison in results/{name} (make results makes it)")
+    torch.set_num_threads(1)
+    variants = args.variants.split(",")
+    for v in variants:
+        if v not in VARIANTS:
+            parser.error(f"unknown variant {v!r}; one of {', '.join(VARIANTS)}")
+    columns = "".join(f"{v + ' s':>14}{'x sim':>7}{'ok':>4}" for v in variants)
+    print(f"{'problem':<22}{'d':>3}{'terms':>6}{'n':>13}{'sim s':>8}{'limit s':>8}{columns}   evaluations of")
+    for name in args.problems.split(","):
+        spec = PROBLEMS[name]
+        try:
+            X, y, terms, source = evaluations(name)
+        except LookupError as error:
+            print(error)
             continue
-        with make_env(name, max_workers=0) as env:
-            frame = rows(read(ROOT / "results" / name), {"problem": name, "optimizer": "bo", "seed": 0}).head(30)
-            X, y = frame[list(env.decision_names)].to_numpy(dtype=float), frame["y"].to_numpy()
-            terms = frame[[f"term {n}" for n in env.term_names]].to_numpy(dtype=float)
-            variants = {"gp": {"composite": False}, "composite, fit to end": {"composite": True, "composite_fit_steps": None},
-                        "composite (default)": {"composite": True},
-                        "composite, 256 MC": {"composite": True, "mc_samples": 256}}
-            bos = {k: BayesianOptimization(env, budget=31, seed=0, **o) for k, o in variants.items()}
-            times = {k: [] for k in bos}
-            for k in range(repeats):
-                for label, bo in bos.items():
-                    t0 = time.perf_counter()
-                    bo.propose(X, y, q=1, iteration=k, **({"terms": terms} if bo.composite else {}))
-                    times[label].append(time.perf_counter() - t0)
-            whole = [] if name != "epsilon" else run_mean(bos["composite (default)"], X, y, terms)
-        t = {k: float(np.median(v)) for k, v in times.items()}
-        for label in bos:
-            if label != "gp":
-                print(f"{env.dim:>3} {label:<21}{t[label]:>9.3f}{t[label] / sim:>13.2f}   "
-                      f"({t[label] / t['gp']:.1f}x the scalar GP's {t['gp']:.3f} s; {terms.shape[1]} terms; {name})")
-        if whole:
-            print(f"{env.dim:>3} the default over a whole run: {np.mean(whole):.3f} s an iteration (mean of its "
-                  f"{len(whole)} iterations, n = 5..29 evaluations seen; {name})")
-
-
-def run_mean(bo: BayesianOptimization, X: np.ndarray, y: np.ndarray, terms: np.ndarray) -> list[float]:
-    """Seconds of each of a 30-simulation run's 25 proposals, from the evaluations it had
-    seen (n = 5..29): BO's time per iteration over a whole run, not only its last."""
-    seconds = []
-    for n in range(5, 30):
-        t0 = time.perf_counter()
-        bo.propose(X[:n], y[:n], q=1, iteration=n, terms=terms[:n])
-        seconds.append(time.perf_counter() - t0)
-    return seconds
+        with make_problem(name) as env:
+            sims = []
+            for k in range(args.repeats):
+                t0 = time.process_time()
+                env(X[k:k + 1])
+                sims.append(time.process_time() - t0)
+            sim = float(np.median(sims))
+            ns = sorted({default_n_init(spec.budget), spec.budget // 2, min(spec.budget - 1, len(y))})
+            bos = {v: BayesianOptimization(env, budget=spec.budget, seed=0, **options(v, env)) for v in variants}
+            seconds = {v: [] for v in variants}
+            for n in ns:
+                for v, bo in bos.items():
+                    t0 = time.process_time()
+                    bo.propose(X[:n], y[:n], q=1, iteration=n, **({"terms": terms[:n]} if bo.composite else {}))
+                    seconds[v].append(time.process_time() - t0)
+        cells = ""
+        for v in variants:
+            t = float(np.mean(seconds[v]))
+            cells += f"{t:>14.2f}{t / sim:>7.2f}{'yes' if t <= limit(sim) else 'NO':>4}"
+        n_label = ",".join(str(n) for n in ns)
+        print(f"{name:<22}{spec.dim:>3}{terms.shape[1]:>6}{n_label:>13}{sim:>8.2f}{limit(sim):>8.2f}{cells}   {source}",
+              flush=True)
 
 
 if __name__ == "__main__":

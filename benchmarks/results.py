@@ -1,6 +1,6 @@
 """Render docs/results.md from the committed experiments (``make results`` runs it all).
 
-    python benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk > docs/results.md
+    python benchmarks/results.py results/gamma results/epsilon results/heldout/gamma results/heldout/epsilon results/uq results/control results/risk > docs/results.md
 
 Every statement in the output is computed from the experiments' tables
 (``stormbo.experiments.store``: ``evaluations.csv.gz`` and ``runs.json`` per directory, risk's
@@ -84,7 +84,7 @@ def best_known(objective: tuple) -> list[dict]:
     """Every committed run's lowest evaluation of ``objective`` (see :func:`objective_of`):
     the experiments under ``results/`` and the A/B runs of ``results/ab/summary.csv``."""
     found = []
-    for where in sorted(RESULTS.glob("*/runs.json")):
+    for where in sorted(RESULTS.glob("**/runs.json")):  # heldout/gamma, ab/suite too
         experiment = read(where.parent)
         names = list(experiment.runs[0]["key"])
         frame = experiment.frame
@@ -94,7 +94,8 @@ def best_known(objective: tuple) -> list[dict]:
             if objective_of(r["run"]) == objective and key in lowest.index:
                 at = lowest.loc[key]
                 found.append({"y": float(at["y"]), "optimizer": r["key"]["optimizer"], "seed": r["key"]["seed"],
-                              "evaluation": int(at["evaluation"]), "root": where.parent.name, "path": r["path"]})
+                              "evaluation": int(at["evaluation"]),
+                              "root": where.parent.relative_to(RESULTS).as_posix(), "path": r["path"]})
     ab = pd.read_csv(RESULTS / "ab" / "summary.csv")
     ab = ab[(ab.problem == objective[0]) & (ab.dim == objective[1]) & (ab.policy == "static") & (ab.evaluations > 0)]
     found += [{"y": float(r.best), "optimizer": "bo", "seed": int(r.seed), "evaluation": int(r.best_evaluation),
@@ -212,6 +213,7 @@ def section(root: Path) -> str:
     every, runs = finished(root)
     experiment = read(root)
     scenario = root.name
+    heldout = root.parent.name == "heldout"  # the comparison on seeds no A/B used
     budget = int(every["evaluation"].max())
     tables = tiers(every, "optimizer")
     evaluations = tables[0]
@@ -219,7 +221,12 @@ def section(root: Path) -> str:
     seeds = evaluations["seed"].nunique()
     n_runs = evaluations.groupby(["optimizer", "seed"]).ngroups
     started = sum(r["key"]["seed"] in set(evaluations["seed"]) for r in runs)  # runs begun on this table's seeds
-    lines = [f"## {scenario}: {seeds} seeds x {budget} simulations", ""]
+    first, last = int(evaluations["seed"].min()), int(evaluations["seed"].max())
+    lines = [f"## {scenario}: {seeds} seeds x {budget} simulations"
+             + (f", held-out seeds {first}-{last}" if heldout else ""), ""]
+    if heldout:
+        lines += [f"The same comparison on seeds that no A/B of BO's defaults used (`{root.as_posix()}`), every "
+                  "optimizer with its defaults.", ""]
     if n_runs < started:
         lines += [f"**Partial: {n_runs} runs finished of {started} started; the table below is what is done.** "
                   f"Runs per optimizer: " + ", ".join(f"{o} {int(r.runs)}" for o, r in summary.iterrows()) + ".", ""]
@@ -239,8 +246,8 @@ def section(root: Path) -> str:
     if peers:
         lines += ["Peer versions (recorded in each run's `result.json`): "
                   + ", ".join(f"{k} {v}" for k, v in peers.items()) + ".", ""]
-    lines += ["What holds and what does not:", ""]
     bo = summary.loc["bo"] if "bo" in summary.index else None
+    lines += ["What holds and what does not:", ""] if bo is not None else []
     for name, r in summary.iterrows():
         if bo is None or name == "bo":
             continue
@@ -282,8 +289,9 @@ def section(root: Path) -> str:
                   "has no `deduplicate`); rerunning them with the current code gives slightly different numbers."]
     lines += wall_lines(experiment.invocations, tables, every["seconds"].sum())
     histories = {o: [g for _, g in frame.groupby("seed")] for o, frame in evaluations.groupby("optimizer", sort=False)}
-    figure = save_convergence(histories, f"{scenario}: {seeds} seeds, {budget} simulations each"
-                              + ("" if n_runs == started else " (partial)"), f"{scenario}_convergence.png")
+    figure = save_convergence(histories, f"{scenario}: {seeds} {'held-out ' if heldout else ''}seeds, {budget} "
+                              "simulations each" + ("" if n_runs == started else " (partial)"),
+                              f"{scenario}{'_heldout' if heldout else ''}_convergence.png")
     lines += [f"![{scenario} convergence](results/{figure.name})", ""]
     return "\n".join(lines)
 
@@ -297,7 +305,7 @@ if __name__ == "__main__":
     print("Regenerate everything with `make results` (it runs `stormbo compare` for each scenario, then "
           "`stormbo uq --out results/uq`, then "
           "`benchmarks/control.py`, `python -m stormbo.experiments.risk theta` and `gamma`, then "
-          "`python benchmarks/results.py results/gamma results/epsilon results/uq results/control results/risk "
+          "`python benchmarks/results.py results/gamma results/epsilon results/heldout/gamma results/heldout/epsilon results/uq results/control results/risk "
           "> docs/results.md`). "
           "Every number and every sentence below is computed from the runs. The performance is the best "
           "simulated decision of each run after its budget (lower is better); 'mean vs BO' is the paper's "
@@ -306,6 +314,8 @@ if __name__ == "__main__":
           "(see `stormbo/optim/ga.py` for its documented defects). Each table compares its rows on the seeds "
           "they all finished; rows run on more seeds get a table of their own.\n")
     for root in (Path(p) for p in sys.argv[1:]):
+        if not (root / "uq.json").exists() and not (root / "runs.json").exists():
+            continue  # an experiment not made yet (e.g. results/heldout/epsilon)
         if (root / "uq.json").exists():
             print(uq_section(root))
         elif (root / "truth.csv").exists():

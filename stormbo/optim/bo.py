@@ -68,6 +68,7 @@ from stormbo.acquisition import (
     thompson_sampling,
 )
 from stormbo.acquisition.composite import COMPOSITE_ACQUISITIONS, composite_acquisition
+from stormbo.acquisition.trust_region import trust_region
 from stormbo.models import MODELS, gp_options
 from stormbo.models.composite import fit_terms
 from stormbo.models.utils import jitter_context, torch_threads
@@ -155,6 +156,9 @@ class BayesianOptimization(BOBase):
             iteration on epsilon (d = 11) against 2.63 s; its runs are level with the
             uncapped fit's (gamma, 30 seeds: 28 ties, 2 losses, p = 0.18; epsilon, 10 seeds:
             3 wins, 5 losses, 2 ties, p = 0.46, medians 677 and 678).
+        trust_region: Optimize the acquisition over TuRBO-1's trust region around the
+            best evaluation instead of the whole box (default False; the rule is in
+            ``stormbo.acquisition.trust_region``).
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -185,6 +189,7 @@ class BayesianOptimization(BOBase):
         deduplicate: bool = True,
         composite: bool | None = None,
         composite_fit_steps: int | None = 150,
+        trust_region: bool = False,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, n_init=n_init, q=q, num_restarts=num_restarts,
@@ -204,6 +209,7 @@ class BayesianOptimization(BOBase):
                          and self.deduplicate)
         self.composite = bool(composite)
         self.composite_fit_steps = integer(composite_fit_steps, "composite_fit_steps", none=True)
+        self.trust_region = bool(trust_region)
         mc_samples = integer(mc_samples, "mc_samples", none=True)
         self.mc_samples = (128 if self.composite else 256) if mc_samples is None else mc_samples
         if self.composite:
@@ -224,7 +230,7 @@ class BayesianOptimization(BOBase):
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
                 **({"composite_fit_steps": self.composite_fit_steps} if self.composite and self.composite_fit_steps
-                   else {})}
+                   else {}), **({"trust_region": True} if self.trust_region else {})}
 
     def default_n_init(self) -> int:
         """:func:`default_n_init` of the budget."""
@@ -255,7 +261,7 @@ class BayesianOptimization(BOBase):
         X, y = np.array(X, dtype=np.float64), np.array(y, dtype=np.float64)  # copies: pandas' may be read-only
         terms = None if terms is None else np.array(terms, dtype=np.float64)
         seed = self._seed(iteration)
-        bounds = torch.as_tensor(self.bounds, dtype=torch.double)
+        bounds = torch.as_tensor(self._region(X, y), dtype=torch.double)
         if self.composite:
             if terms is None:
                 raise ValueError("composite BO proposes from the terms of the evaluations: pass terms (n x n_terms)")
@@ -287,6 +293,16 @@ class BayesianOptimization(BOBase):
                 candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
                                                      raw_samples=self.raw_samples, seed=seed)
         return candidates.numpy()
+
+    def _region(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``2 x d``: where the acquisition is optimized, the bounds or, with
+        ``trust_region``, the trust region around the best evaluation
+        (:mod:`stormbo.acquisition.trust_region`)."""
+        if not self.trust_region:
+            return self.bounds
+        lower, upper = self.bounds
+        tr_lower, tr_upper = trust_region((X - lower) / (upper - lower), y, min(self.n_init, len(y)))
+        return np.stack([lower + (upper - lower) * tr_lower, lower + (upper - lower) * tr_upper])
 
     def _no_repeats(self, candidates: np.ndarray, X: np.ndarray, seed: int) -> np.ndarray:
         r"""Replace candidates that repeat an evaluated decision (or each other) by fresh
