@@ -51,6 +51,7 @@ def _centre_open(problem: Any) -> dict:
 VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "default": {},  # BO's defaults as they are
     "mc256": {"mc_samples": 256},  # 256 quasi-MC samples in the acquisition (composite BO's first default)
+    "mc512": {"mc_samples": 512},
     "tr": {"trust_region": True},  # the acquisition over TuRBO-1's trust region around the best evaluation
     "no-tr": {"trust_region": False},  # over the whole box
     "base": {"model_options": {"priors": None}, "composite": False},  # BO's default until the MAP A/B

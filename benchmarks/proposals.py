@@ -1,7 +1,7 @@
 """Where BO's next decision lies, re-proposed on a committed run's evaluations under variants of BO.
 
     python benchmarks/proposals.py [--experiment results/control] [--problem epsilon] [--policy constant-flow]
-                                   [--seed 0] [--n 20,41,60,80] [--variants no-tr,mc256,tr]
+                                   [--seed 0] [--n 20,41,60,80] [--variants no-tr,mc256,mc512,tr]
 
 No simulation: at each ``n``, each variant of ``bo_ab.py`` proposes from the run's first
 ``n`` evaluations (with their terms, on one torch thread). Printed per variant and ``n``: the
@@ -51,7 +51,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_run_arguments(parser)
     parser.add_argument("--n", default="20,41,60,80")
-    parser.add_argument("--variants", default="no-tr,mc256,tr")
+    parser.add_argument("--variants", default="no-tr,mc256,mc512,tr")
     args = parser.parse_args()
     import torch
 
