@@ -24,6 +24,7 @@ thread and simulates in-process.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import multiprocessing
@@ -179,7 +180,7 @@ def reuse(stored: Stored, source: Path, problem: str, variant: str, seeds: list[
     spec = PROBLEMS[problem]
     if not spec.scenario or not (source / store.RUNS).exists():
         return []
-    experiment, taken = store.read(source), []
+    experiment, taken = _read(source), []
     for seed in seeds:
         if stored.has(problem, variant, seed):
             continue
@@ -213,6 +214,14 @@ def reuse(stored: Stored, source: Path, problem: str, variant: str, seeds: list[
         stored.__init__(stored.out)
         taken.append(seed)
     return taken
+
+
+@functools.lru_cache(maxsize=None)
+def _read(source: Path):
+    """Another experiment's table, read once however many problems take runs from it."""
+    from stormbo.experiments import store
+
+    return store.read(source)
 
 
 def _logged_names(where: Path, dim: int) -> list[str]:
