@@ -5,8 +5,8 @@
 Two ways to evaluate an objective with flooding terms, side by side, interleaved, on the same
 random decisions (one process, one simulation at a time):
 
-- per step: the flooding rate of every node the objective names is read after every routing
-  step of the one run (what ``stormbo.engine.run.run`` does);
+- per step: the flooding rate of every node the objective names is read in the one run (what
+  ``stormbo.engine.run.run`` does: after every routing step in which SWMM's flooded volume grew);
 - re-run: the run reads no flooding; a node that flooded anyway (SWMM's node statistics
   tell) makes the deterministic run be repeated with its flooding read every step. Its time
   is measured as a run of the objective without its flooding terms plus, when a node flooded,

@@ -9,7 +9,8 @@ takes at most half of one simulation of the problem, or 1.5 s where a simulation
 committed run (in this process), then one ``BayesianOptimization.propose`` per variant of
 ``bo_ab.py`` on the run's first ``n`` evaluations (with their terms), for ``n`` at the start,
 the middle and the end of a run of the problem's budget; their mean is the time of an
-iteration over a whole run. Variants are interleaved, on one torch thread (as BO fits).
+iteration over a whole run. Variants are interleaved, on one torch thread (as BO fits),
+after an untimed proposal each (a process's first fit imports what it needs).
 Times are the process's CPU seconds (``time.process_time``: on a quiet machine the wall
 time of one-threaded work; beside other jobs, much less inflated than the wall time). The
 evaluations: the A/B suite's table (``results/ab/suite``, variant ``no-tr``, seed 0), else
@@ -94,6 +95,8 @@ def main():
             ns = sorted({default_n_init(spec.budget), spec.budget // 2, min(spec.budget - 1, len(y))})
             bos = {v: BayesianOptimization(env, budget=spec.budget, seed=0, **options(v, env)) for v in variants}
             seconds = {v: [] for v in variants}
+            for bo in bos.values():  # untimed: the first fit of a process imports sympy (0.7 s)
+                bo.propose(X[:ns[0]], y[:ns[0]], q=1, iteration=0, **({"terms": terms[:ns[0]]} if bo.composite else {}))
             for n in ns:
                 for v, bo in bos.items():
                     t0 = time.process_time()

@@ -8,6 +8,7 @@ functions are called directly (:data:`swmm`: half the call overhead of the wrapp
 from __future__ import annotations
 
 import datetime
+from functools import partial
 from typing import Callable
 
 from swmm.toolkit import shared_enum, solver
@@ -84,5 +85,5 @@ def getter(reading: Reading) -> Callable[[], float]:
         return lambda: parameter(node, full) + parameter(node, surcharge)
     kind = LINK if reading.kind == "link" else NODE
     get = swmm.link_get_result if reading.kind == "link" else swmm.node_get_result
-    i, code = index(kind, reading.id), _RESULT[(reading.kind, reading.quantity)]
-    return lambda: get(i, code)
+    # a partial of the C function: no Python frame per read (a fifth less than a lambda's call)
+    return partial(get, index(kind, reading.id), _RESULT[(reading.kind, reading.quantity)])

@@ -16,6 +16,7 @@ to a private temporary directory, removed afterwards; nothing is written next to
 
 from __future__ import annotations
 
+import datetime
 import math
 import os
 import re
@@ -33,7 +34,7 @@ from swmm.toolkit import shared_enum
 from stormbo.engine.closed_loop import Control
 from stormbo.engine.errors import PolicyError, SimulationError
 from stormbo.engine.inp import resolve_inp
-from stormbo.engine.readings import LINK, flooded, getter, index, swmm
+from stormbo.engine.readings import LINK, NODE, flooded, getter, index, swmm
 from stormbo.objectives import Objective, Reading
 
 __all__ = ["CONTINUITY", "Result", "Task", "check_inp", "run"]
@@ -123,9 +124,13 @@ CONTINUITY = ("runoff", "flow routing", "quality")
 def run(task: Task) -> Result:
     r"""Run one simulation and evaluate its objective (and recordings).
 
-    Every reading, flooding included, is read after every routing step of the one run
-    (``benchmarks/flooding.py``: re-running the simulation when a node flooded, to skip
-    the flooding reads otherwise, cost more than the reads on the scenarios).
+    Every reading is read after every routing step of the one run; a node's flooding rate
+    only after the steps in which the network's flooded volume grew (SWMM's routing totals,
+    one call), 0.0 after the others, which is what the engine reports then. SWMM's own
+    statistics check it after the run: a node's flooded time must be the sum of the steps
+    in which it was read flooding, else (a ponded node's overflow stays out of the flooded
+    volume) the run is repeated with every step read (``benchmarks/flooding.py``:
+    re-running whenever a node flooded cost more than reading every step).
     """
     t0 = time.perf_counter()
     objective = task.objective
@@ -134,9 +139,10 @@ def run(task: Task) -> Result:
     record = list(task.record)
     reads = list(dict.fromkeys(step_reads + record))
     with _LOCK, tempfile.TemporaryDirectory(prefix="stormbo-") as tmp:
-        series, final, steps, elapsed, start, continuity, warnings, flooding = _simulate(
-            task, reads, final_reads, tmp, with_time=bool(record)
-        )
+        out = _simulate(task, reads, final_reads, tmp, with_time=bool(record), gate=True)
+        if out is None:  # the gate missed a flooded step (a ponded node): the run again, every step read
+            out = _simulate(task, reads, final_reads, tmp, with_time=bool(record), gate=False)
+        series, final, steps, elapsed, start, continuity, warnings, flooding = out
     value = terms = None
     if objective is not None:
         series_and_final = {**series, **{r: np.array([v]) for r, v in final.items()}}
@@ -149,7 +155,8 @@ def run(task: Task) -> Result:
     return Result(value, steps, time.perf_counter() - t0, out, start, continuity, warnings, terms, flooding, final)
 
 
-def _simulate(task, reads, final_reads, tmp, with_time):
+def _simulate(task, reads, final_reads, tmp, with_time, gate):
+    """The run's readings and statistics; None if ``gate`` missed a flooded step."""
     rpt, out = os.path.join(tmp, "run.rpt"), os.path.join(tmp, "run.out")
     opened = False
     try:
@@ -158,10 +165,15 @@ def _simulate(task, reads, final_reads, tmp, with_time):
         swmm.swmm_start(0)
         for link, setting in task.settings.items():
             swmm.link_set_target_setting(index(LINK, link), float(setting))
-        getters = [getter(r) for r in reads]
-        buffers = [array("d") for _ in reads]
-        appends = [b.append for b in buffers]
-        pairs = list(zip(appends, getters))
+        gated = _gated(reads) if gate else []
+        dense = [r for r in reads if r not in gated]
+        buffers = [array("d") for _ in dense]
+        pairs = list(zip([b.append for b in buffers], [getter(r) for r in dense]))
+        flood_getters = [getter(r) for r in gated]
+        totals = swmm.system_get_routing_totals
+        last = totals().flooding
+        open_steps, open_dt, open_values = array("q"), array("d"), array("d")
+        end = _duration_days() if gated else 0.0
         times = array("d")
         step = swmm.swmm_step
         control = None
@@ -170,16 +182,30 @@ def _simulate(task, reads, final_reads, tmp, with_time):
             step = control.wrap(step)
         elif task.reapply:
             step = _reapplying(step, task.settings)
-        steps = 0
+        steps, t = 0, 0.0
         while True:
-            t = step()
+            before, t = t, step()
             steps += 1
             for append, get in pairs:
                 append(get())
             if with_time:
                 times.append(t)
+            if gated:
+                now = totals().flooding
+                if now != last or t <= 0.0:  # something flooded in this step, or the last (partial) step
+                    last = now
+                    open_steps.append(steps - 1)
+                    open_dt.append((t if t > 0.0 else end) - before)
+                    for get in flood_getters:
+                        open_values.append(get())
             if t <= 0.0:
                 break
+        series = {r: np.frombuffer(b, dtype=np.float64) for r, b in zip(dense, buffers)}
+        if gated:
+            series.update(_ungated(gated, steps, open_steps, open_dt, open_values))
+            if len(series) < len(reads):
+                swmm.swmm_end()
+                return None
         final = {r: getter(r)() for r in final_reads}
         flooding = flooded()
         start = list(swmm.simulation_get_datetime(shared_enum.TimeProperty.START_DATE.value)) if with_time else None
@@ -195,11 +221,46 @@ def _simulate(task, reads, final_reads, tmp, with_time):
         if opened:
             swmm.swmm_close()
     warnings = _warnings(rpt) if task.report else None
-    series = {r: np.frombuffer(b, dtype=np.float64) for r, b in zip(reads, buffers)}
+    series = {r: series[r] for r in reads}  # in the order of reads
     if control is not None and with_time:
         series.update(control.targets(steps))
     elapsed = np.frombuffer(times, dtype=np.float64)
     return series, final, steps, elapsed, start, continuity, warnings, flooding
+
+
+def _gated(reads):
+    """The flooding readings that may be read only after steps that flooded: those of nodes
+    that cannot pond (a ponded node's overflow is not in SWMM's flooded volume)."""
+    pond = bool(swmm.simulation_get_setting(shared_enum.SimOption.ALLOW_POND.value))
+    area = shared_enum.NodeProperty.POND_AREA.value
+    return [r for r in dict.fromkeys(reads) if r.kind == "node" and r.quantity == "flooding"
+            and not (pond and swmm.node_get_parameter(index(NODE, r.id), area) > 0.0)]
+
+
+def _duration_days() -> float:
+    """Days from the simulation's start to its end (the elapsed time of its last step)."""
+    get, when = swmm.simulation_get_datetime, shared_enum.TimeProperty
+    start, end = (datetime.datetime(*get(p.value)) for p in (when.START_DATE, when.END_DATE))
+    return (end - start).total_seconds() / 86400.0
+
+
+def _ungated(gated, steps, open_steps, open_dt, open_values):
+    """``{reading: steps array}`` of the gated flooding readings (0.0 where not read), those
+    whose node's flooded time (SWMM's statistics, seconds) is the sum of the steps read
+    flooding; a node of a step the gate missed is left out."""
+    at = np.frombuffer(open_steps, dtype=np.int64)
+    dt = np.frombuffer(open_dt, dtype=np.float64) * 86400.0
+    values = np.frombuffer(open_values, dtype=np.float64).reshape(len(at), len(gated))
+    out = {}
+    for j, r in enumerate(gated):
+        series = np.zeros(steps)
+        series[at] = values[:, j]
+        seen = float(np.sum(dt[values[:, j] > 0.0]))
+        # SWMM's flooded time is in hours; a missed step would make it at least SWMM's
+        # smallest routing step (1 ms) longer; the steps' rounding in days is some 1e-10 s each
+        if abs(3600.0 * swmm.node_get_stats(index(NODE, r.id)).timeFlooded - seen) < 5e-4:
+            out[r] = series
+    return out
 
 
 def _reapplying(step, settings):

@@ -5,8 +5,8 @@ from stormbo.engine.errors import SimulationError
 from stormbo.engine.inp import resolve_inp
 from stormbo.engine.run import Task, run
 from stormbo.objectives import Reading
-from stormbo.scenarios import Gamma, GammaPystorms, Theta
-from tests.oracles import imports_torch
+from stormbo.scenarios import Delta, Gamma, GammaPystorms, Theta, Zeta
+from tests.oracles import cut, imports_torch
 
 
 def test_run_is_deterministic_and_counts_every_step():
@@ -116,3 +116,77 @@ def test_a_nodes_statistics_are_read_as_a_plain_loop_on_the_engine_computes_them
         # the volume from whole-second clock steps: within 1% of SWMM's own
         assert final["flood_volume"] == pytest.approx(volume[n], rel=1e-2, abs=1e-9)
     assert any(volume[n] > 0 for n in nodes) == (x == [0.0, 0.0])  # closed valves flood
+
+
+def _every_step(inp, settings, readings):
+    """Each reading after every ``swmm_step`` of a plain run on the engine (the last call's too)."""
+    import os
+    import tempfile
+
+    from swmm.toolkit import shared_enum, solver
+
+    kinds = {"node": (shared_enum.ObjectType.NODE, solver.node_get_result, shared_enum.NodeResult),
+             "link": (shared_enum.ObjectType.LINK, solver.link_get_result, shared_enum.LinkResult)}
+    names = {"flooding": "FLOOD", "flow": "FLOW", "depth": "DEPTH", "volume": "VOLUME"}
+    gets = []
+    out = {r: [] for r in readings}
+    with tempfile.TemporaryDirectory() as tmp:
+        solver.swmm_open(inp, os.path.join(tmp, "r.rpt"), os.path.join(tmp, "r.out"))
+        solver.swmm_start(0)
+        for link, v in settings.items():
+            solver.link_set_target_setting(solver.project_get_index(shared_enum.ObjectType.LINK, link), v)
+        for r in readings:
+            kind, get, result = kinds[r.kind]
+            gets.append((r, get, solver.project_get_index(kind, r.id), getattr(result, names[r.quantity])))
+        while True:
+            t = solver.swmm_step()
+            for r, get, i, code in gets:
+                out[r].append(get(i, code))
+            if t <= 0.0:
+                break
+        solver.swmm_end()
+        solver.swmm_close()
+    return {r: np.array(v) for r, v in out.items()}
+
+
+@pytest.mark.parametrize("scenario, x", [(Theta, [0.0, 0.0]), (Gamma, [0.9, 0.05, 0.15, 0.5]), (Gamma, [0.5] * 4),
+                                         (Zeta, [0.2, 0.9, 0.0, 0.4]), (Delta, [0.0] * 5)])
+def test_flooding_read_only_after_steps_that_flood_equals_every_step(scenario, x, tmp_path):
+    """run reads a node's flooding only after a step in which SWMM's flooded volume grew (delta's
+    ponded nodes: every step); every recorded series is, bit for bit, a plain loop's over every step."""
+    env = scenario(max_workers=0)
+    if scenario is Delta:  # 3.8 s a run: its first day, which floods its ponded nodes as its others
+        env = cut(env, 24, tmp_path)
+    task = env._task(np.array(x))
+    readings = tuple(dict.fromkeys(r for r in env.objective.readings if r.quantity in ("flooding", "flow")))
+    result = run(Task(task.inp, task.settings, task.objective, record=readings))
+    plain = _every_step(resolve_inp(task.inp), task.settings, readings)
+    for r in readings:
+        assert np.array_equal(result.series[r], plain[r]), r
+    flooding = [r for r in readings if r.quantity == "flooding"]
+    assert result.steps == len(plain[readings[0]])
+    if x != [0.5] * 4:
+        assert any(plain[r].any() for r in flooding), "the decision should flood"
+    assert result.value == run(task).value
+
+
+def test_a_flooded_step_the_gate_misses_makes_the_run_read_every_step(monkeypatch):
+    """If the flooded volume said nothing flooded (so no node's flooding was read) while SWMM's
+    statistics saw a node flooded, the run is repeated reading every step: the same series."""
+    from stormbo.engine import readings as engine_readings
+
+    env = Theta(max_workers=0)
+    task = env._task(np.array([0.0, 0.0]))  # floods P1 and P2
+    flooding = tuple(r for r in env.objective.readings if r.quantity == "flooding")
+    plain = _every_step(resolve_inp(task.inp), task.settings, flooding)
+    assert all(plain[r].any() for r in flooding)
+
+    class Nothing:
+        flooding = 0.0
+
+    real = engine_readings.swmm.system_get_routing_totals
+    monkeypatch.setattr(engine_readings.swmm, "system_get_routing_totals", lambda: Nothing)
+    result = run(Task(task.inp, task.settings, task.objective, record=flooding))
+    monkeypatch.setattr(engine_readings.swmm, "system_get_routing_totals", real)
+    for r in flooding:
+        assert np.array_equal(result.series[r], plain[r])
