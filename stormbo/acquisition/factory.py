@@ -111,6 +111,7 @@ def optimize_acquisition(
     num_restarts: int = 10,
     raw_samples: int = 512,
     seed: int = 0,
+    maxiter: int | None = None,
 ) -> tuple[Tensor, Tensor]:
     r"""Maximize an acquisition function with ``optimize_acqf`` (L-BFGS-B, restarts).
 
@@ -121,6 +122,7 @@ def optimize_acquisition(
         num_restarts: L-BFGS-B restarts from the best raw samples.
         raw_samples: Quasi-random samples that seed the restarts.
         seed: Seed of the raw samples (bit-reproducible runs).
+        maxiter: L-BFGS-B iterations of the restarts at most (None: BoTorch's 200).
 
     Returns:
         ``q x d`` candidates and the acquisition value.
@@ -136,7 +138,7 @@ def optimize_acquisition(
         warnings.simplefilter("always")
         candidates, value = optimize_acqf(
             acq_function, bounds=bounds, q=q, num_restarts=num_restarts, raw_samples=raw_samples,
-            options={"seed": seed},
+            options={"seed": seed, **({"maxiter": maxiter} if maxiter is not None else {})},
         )
     for w in caught:
         if issubclass(w.category, RuntimeWarning) and str(w.message).startswith("Optimization failed"):

@@ -159,6 +159,8 @@ class BayesianOptimization(BOBase):
         trust_region: Optimize the acquisition over TuRBO-1's trust region around the
             best evaluation instead of the whole box (default False; the rule is in
             ``stormbo.acquisition.trust_region``).
+        acquisition_maxiter: L-BFGS-B iterations of the acquisition's restarts at most
+            (default None: BoTorch's 200).
         deduplicate: The objective is deterministic (default): replace a candidate that
             repeats an evaluated decision by a fresh Sobol point, and recommend the best
             evaluated decision. False for a noisy objective (a storm ensemble), where a
@@ -190,6 +192,7 @@ class BayesianOptimization(BOBase):
         composite: bool | None = None,
         composite_fit_steps: int | None = 150,
         trust_region: bool = False,
+        acquisition_maxiter: int | None = None,
         **kwargs: Any,
     ):
         super().__init__(objective, budget, seed, n_init=n_init, q=q, num_restarts=num_restarts,
@@ -210,6 +213,7 @@ class BayesianOptimization(BOBase):
         self.composite = bool(composite)
         self.composite_fit_steps = integer(composite_fit_steps, "composite_fit_steps", none=True)
         self.trust_region = bool(trust_region)
+        self.acquisition_maxiter = integer(acquisition_maxiter, "acquisition_maxiter", none=True)
         mc_samples = integer(mc_samples, "mc_samples", none=True)
         self.mc_samples = (128 if self.composite else 256) if mc_samples is None else mc_samples
         if self.composite:
@@ -230,7 +234,8 @@ class BayesianOptimization(BOBase):
                 "raw_samples": self.raw_samples, "mc_samples": self.mc_samples, "model_options": self.model_options,
                 "deduplicate": self.deduplicate, **({"composite": True} if self.composite else {}),
                 **({"composite_fit_steps": self.composite_fit_steps} if self.composite and self.composite_fit_steps
-                   else {}), **({"trust_region": True} if self.trust_region else {})}
+                   else {}), **({"trust_region": True} if self.trust_region else {}),
+                **({"acquisition_maxiter": self.acquisition_maxiter} if self.acquisition_maxiter else {})}
 
     def default_n_init(self) -> int:
         """:func:`default_n_init` of the budget."""
@@ -274,7 +279,8 @@ class BayesianOptimization(BOBase):
             acq = make_acquisition(self.acquisition, model, train_X, train_Y, q=q, mc_samples=self.mc_samples,
                                    seed=seed)
             candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
-                                                 raw_samples=self.raw_samples, seed=seed)
+                                                 raw_samples=self.raw_samples, seed=seed,
+                                                 maxiter=self.acquisition_maxiter)
         candidates = candidates.numpy()
         return self._no_repeats(candidates, X, seed) if self.deduplicate else candidates
 
@@ -291,7 +297,8 @@ class BayesianOptimization(BOBase):
             acq = composite_acquisition(fitted, self.acquisition, X, y, mc_samples=self.mc_samples, seed=seed)
             with jitter_context(fitted.jitter):
                 candidates, _ = optimize_acquisition(acq, bounds, q=q, num_restarts=self.num_restarts,
-                                                     raw_samples=self.raw_samples, seed=seed)
+                                                     raw_samples=self.raw_samples, seed=seed,
+                                                     maxiter=self.acquisition_maxiter)
         return candidates.numpy()
 
     def _region(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -141,3 +141,28 @@ def test_the_noisy_forms_prune_their_baseline_from_the_seed_whatever_ran_before(
             unseeded.append(prune_inferior_points(model, train_X, num_samples=64))
     assert all(torch.equal(k, kept[0]) for k in kept)
     assert not all(u.shape == unseeded[0].shape and torch.equal(u, unseeded[0]) for u in unseeded)
+
+
+class _Counted(AcquisitionFunction):
+    """A concave bowl peaked at 0.7 in every coordinate, counting its evaluations."""
+
+    def __init__(self):
+        torch.nn.Module.__init__(self)
+        self.calls = 0
+
+    def forward(self, X):
+        self.calls += 1
+        return -((X - 0.7) ** 2).sum(dim=(-1, -2))
+
+
+def test_maxiter_caps_the_restarts_iterations():
+    bounds = torch.stack([torch.zeros(3), torch.ones(3)]).double()
+    free, capped = _Counted(), _Counted()
+    x_free, v_free = optimize_acquisition(free, bounds, num_restarts=2, raw_samples=16, seed=0)
+    before = capped.calls
+    x_capped, v_capped = optimize_acquisition(capped, bounds, num_restarts=2, raw_samples=16, seed=0, maxiter=1)
+    # the same raw samples (one batched call here) start both; L-BFGS-B then evaluates
+    # once per iteration and line-search step: one iteration takes fewer calls than convergence
+    assert capped.calls - before < free.calls
+    assert torch.allclose(x_free, torch.full_like(x_free, 0.7), atol=1e-4)  # converged to the peak
+    assert v_capped <= v_free + 1e-12

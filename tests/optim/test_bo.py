@@ -123,6 +123,7 @@ def test_a_budget_of_three_runs_with_the_defaults(branin):
     ({"acquisition": "logei", "q": 2}, "logei is analytic"),
     ({"mc_samples": 0}, "mc_samples must be a positive integer or None, got 0"),
     ({"mc_samples": 64.0}, "mc_samples must be a positive integer or None, got 64.0"),
+    ({"acquisition_maxiter": 0}, "acquisition_maxiter must be a positive integer or None, got 0"),
 ])
 def test_bad_arguments(branin, kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -165,3 +166,8 @@ def test_dim_scaled_priors_run_reproducibly(branin):
             for _ in range(2)]
     assert same_history(runs[0].history, runs[1].history)
     assert runs[0].best_y < 5.0  # global minimum 0.398; the median of 9 uniform draws is ~ 30
+
+
+def test_a_cap_on_the_acquisitions_iterations_is_in_the_config_only_when_set(branin):
+    assert "acquisition_maxiter" not in BayesianOptimization(branin, budget=10).config()  # older runs' configs stay equal
+    assert BayesianOptimization(branin, budget=10, acquisition_maxiter=50).config()["acquisition_maxiter"] == 50
