@@ -398,3 +398,12 @@ def test_compare_takes_held_out_seeds_by_range():
     for bad in ("0", "5-3", "1,1", "a"):
         with pytest.raises(ValueError, match="--seeds"):
             seeds(bad)
+
+
+def test_optimize_on_an_embedded_dask_cluster(tmp_path, capsys):
+    base = ["optimize", "theta", "--budget", "7", "--q", "2", "--num-restarts", "2", "--raw-samples", "32"]
+    assert main(base + ["--scheduler", "local", "--workers", "2", "--out", str(tmp_path / "dask")]) == 0
+    assert main(base + ["--workers", "2", "--out", str(tmp_path / "own")]) == 0
+    on_dask, own = (pd.read_csv(tmp_path / name / "history.csv").drop(columns="seconds") for name in ("dask", "own"))
+    assert len(on_dask) == 7 and on_dask.equals(own)
+    assert "warning" not in capsys.readouterr().err.lower()

@@ -58,7 +58,12 @@ def parser(options: dict[str, list] | None = None) -> argparse.ArgumentParser:
     optimize.add_argument("--out", required=True, help="directory for history.csv, result.json, convergence.png")
     optimize.add_argument("--resume", action="store_true",
                           help="continue the run found in --out (also to a larger --budget)")
-    optimize.add_argument("--workers", type=int, default=None, help="simulation processes (default: cores)")
+    optimize.add_argument("--workers", type=int, default=None,
+                          help="simulation processes (default: cores); with --scheduler local, the cluster's")
+    optimize.add_argument("--scheduler", default=None,
+                          help="simulate on a Dask cluster: the address of its scheduler (tcp://HOST:8786; its workers "
+                               "must read the .inp at the same path), or `local` for an embedded one of --workers "
+                               "processes (default: the run's own processes)")
     optimize.add_argument("--policy", default=None, help=POLICY_HELP)
     optimize.add_argument("--timeout", type=float, default=None,
                           help="seconds one simulation may take at most (default: no limit)")

@@ -45,6 +45,22 @@ def scenarios_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cluster(scheduler: str | None, workers: int | None):
+    """A Dask client for ``--scheduler`` (an address, or ``local``: an embedded cluster), or nothing."""
+    import contextlib
+
+    if scheduler is None:
+        return contextlib.nullcontext()
+    from stormbo.experiments.cluster import client_for
+
+    return client_for(None if scheduler == "local" else scheduler, workers)
+
+
+def _where(client, workers: int | None) -> dict:
+    """The env's keywords for where it simulates: the cluster, else its own ``workers`` processes."""
+    return {"max_workers": workers} if client is None else {"max_workers": 0, "executor": client}
+
+
 def optimize_command(args: argparse.Namespace) -> int:
     """``stormbo optimize``: one run, persisted in ``--out`` (resumable, extendable)."""
     from pathlib import Path
@@ -57,7 +73,8 @@ def optimize_command(args: argparse.Namespace) -> int:
     one_torch_thread()
     options = args.options[args.optimizer]
     extra = {} if args.timeout is None else {"timeout": args.timeout}
-    with _make_env(args.scenario, args.policy, max_workers=args.workers, **extra) as env:
+    with _cluster(args.scheduler, args.workers) as client, \
+            _make_env(args.scenario, args.policy, **_where(client, args.workers), **extra) as env:
         if not (args.no_check or args.resume) and getattr(env, "held", False) and not hasattr(env, "storms"):
             report_checks(env, env.check_controls(), quiet=True)  # before a budget is spent on a dead control
         optimizer = make_optimizer(args.optimizer, env, args.budget, args.seed, out=args.out, resume=args.resume,

@@ -135,7 +135,7 @@ def with_policy(env: SWMMEnv, policy: str | Policy, **options: Any) -> SWMMEnv:
     Args:
         env: A static env (a scenario or a problem file's env).
         policy: A :class:`Policy`, or a name of :data:`POLICIES` built for ``env.controls``.
-        **options: The policy's keyword arguments (with a name), plus ``control_step``,
+        **options: The policy's keyword arguments (with a name), plus ``control_step``, ``executor``,
             ``max_workers``, ``timeout`` and ``units`` of the new env (by default the env's own,
             as its ``overridden`` and ``continuity_threshold``).
 
@@ -149,7 +149,8 @@ def with_policy(env: SWMMEnv, policy: str | Policy, **options: Any) -> SWMMEnv:
     if special:  # e.g. a storm ensemble: its runs are not the network's plain runs
         raise ValueError(f"{type(env).__name__} runs its own way ({', '.join(special)}); build it with policy=... "
                          "instead of with_policy")
-    env_options = {k: options.pop(k) for k in ("control_step", "max_workers", "timeout", "units") if k in options}
+    env_options = {k: options.pop(k) for k in ("control_step", "max_workers", "timeout", "units", "executor")
+                   if k in options}
     if isinstance(policy, str):
         policy = make_policy(policy, env.inp, env.controls, **options)
     elif options:

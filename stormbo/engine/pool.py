@@ -14,14 +14,22 @@ import os
 import struct
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, as_completed, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    CancelledError,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    as_completed,
+    wait,
+)
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Sequence
 
 from stormbo.engine.errors import SimulationError, SimulationTimeout
 from stormbo.engine.run import Result, Task, run
 
-__all__ = ["INLINE", "InlineExecutor", "Workers", "check_timeout", "run_tasks"]
+__all__ = ["INLINE", "InlineExecutor", "Workers", "as_executor", "check_timeout", "run_tasks"]
 
 #: Seconds between two looks, during a timed batch on :class:`Workers`, for tasks that started
 #: in a worker (a start seen late still counts from the moment the worker reported it).
@@ -86,17 +94,23 @@ class Workers:
         pool: The ``ProcessPoolExecutor``, or None before the first use (and after
             :meth:`close`, or after a worker died or was killed for a timeout: the next use
             starts a new one).
+        foreign: An executor of the caller's (e.g. a Dask client's) that :meth:`executor`
+            returns instead of the pool, or None. It stays in this process: a copy of the
+            workers sent to another process has none.
     """
 
-    def __init__(self, max_workers: int):
+    def __init__(self, max_workers: int, foreign: Executor | None = None):
         self.max_workers = max_workers
+        self.foreign = foreign
         self.pool: ProcessPoolExecutor | None = None
         self._starts = None  # (reader, writer): the pipe on which the pool's workers report timed starts
         self._started: dict[int, tuple[int, float]] = {}  # token -> (pid, time.time()), read, not yet taken
         self._lock = threading.Lock()  # one reader of the pipe at a time
 
     def executor(self) -> Executor:
-        """The executor to submit to: the pool (started if needed), or :data:`INLINE`."""
+        """The executor to submit to: the foreign one, the pool (started if needed), or :data:`INLINE`."""
+        if self.foreign is not None:
+            return self.foreign
         if self.max_workers == 0:
             return INLINE
         if self.pool is None or getattr(self.pool, "_broken", False):
@@ -205,10 +219,21 @@ def run_tasks(tasks: Sequence[Task], executor: Executor, callback: Callable[[int
     return batch.finish(workers)
 
 
-def check_timeout(timeout: Any, max_workers: int) -> float | None:
-    """``timeout`` as seconds (None: no limit) for an env of ``max_workers`` processes, checked
-    before any simulation: a ValueError as :func:`run_tasks` gives."""
-    return None if timeout is None else _checked_timeout(timeout, INLINE if max_workers == 0 else None)
+def check_timeout(timeout: Any, max_workers: int, foreign: Executor | None = None) -> float | None:
+    """``timeout`` as seconds (None: no limit) for an env of ``max_workers`` processes (or one
+    that runs on ``foreign``), checked before any simulation: a ValueError as :func:`run_tasks` gives."""
+    inline = foreign is None and max_workers == 0
+    return None if timeout is None else _checked_timeout(timeout, INLINE if inline else None)
+
+
+def as_executor(executor: Any) -> Executor | None:
+    """``executor`` as a ``concurrent.futures.Executor``: itself, a Dask client's
+    ``get_executor()``, or None for None; anything else is a TypeError."""
+    if executor is None or isinstance(executor, Executor):
+        return executor
+    if callable(getattr(executor, "get_executor", None)):  # a dask.distributed.Client
+        return executor.get_executor()
+    raise TypeError(f"executor must be a concurrent.futures.Executor or a Dask client, got {type(executor).__name__}")
 
 
 def _checked_timeout(timeout: Any, executor: Executor | None) -> float:
@@ -249,6 +274,10 @@ class _Batch:
                 "the pool was discarded and the next call starts a new one")))
         except SimulationError as exc:
             self.failures.append((i, exc))
+        except CancelledError:
+            self.failures.append((i, SimulationError(
+                f"simulating {self.tasks[i].settings} was cancelled by the executor (a Dask scheduler that went "
+                "away, or a client closed, cancels every task it holds)")))
         except Exception as exc:  # e.g. a Dask worker lost for good
             self.failures.append((i, SimulationError(
                 f"simulating {self.tasks[i].settings} failed: {type(exc).__name__}: {exc}")))

@@ -18,14 +18,14 @@ import dataclasses
 import os
 from concurrent.futures import Executor
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from stormbo.engine.inp import private_copy, read_network, resolve_inp, set_option
 from stormbo.engine.policy import Policy, Static
-from stormbo.engine.pool import Workers, check_timeout, run_tasks
+from stormbo.engine.pool import Workers, as_executor, check_timeout, run_tasks
 from stormbo.engine.run import Result, Task, check_inp
 from stormbo.envs.checks import (
     by_name,
@@ -114,6 +114,14 @@ class SWMMEnv(OneDecision):
             finished runs are kept (an optimizer's run is saved and can be resumed). Needs
             worker processes (``max_workers >= 1``); on an executor of your own (Dask) it is
             best effort (:func:`~stormbo.engine.pool.run_tasks`).
+        executor: Where every simulation of the env runs instead of its own processes: a
+            ``concurrent.futures.Executor`` or a Dask client (``distributed.Client``: its
+            ``get_executor()``, each simulation a task of the cluster; its workers must read
+            the ``.inp`` at the same path, and run one task at a time each, e.g.
+            ``--nthreads 1``). A call's own ``executor=`` still wins. A worker lost mid-run is
+            Dask's to retry elsewhere; a scheduler that goes away cancels the tasks, which is a
+            ``SimulationError`` (an optimizer's finished evaluations are saved). Not sent
+            along when the env goes to another process.
     """
 
     def __init__(
@@ -132,6 +140,7 @@ class SWMMEnv(OneDecision):
         continuity_threshold: float = 10.0,
         units: str | None = None,
         timeout: float | None = None,
+        executor: Any = None,
     ):
         if isinstance(controls, Objective) and objective is None:  # SWMMEnv(inp, objective, policy=...)
             controls, objective = None, controls
@@ -197,8 +206,9 @@ class SWMMEnv(OneDecision):
         self.name = name or path.stem
         max_workers = integer(max_workers, "max_workers", low=0, none=True)
         self.max_workers = (os.cpu_count() or 1) if max_workers is None else max_workers
-        self._workers = Workers(self.max_workers)  #: the env's own worker processes
-        self.timeout = check_timeout(timeout, self.max_workers)
+        foreign = as_executor(executor)
+        self._workers = Workers(self.max_workers, foreign)  #: the env's own worker processes, or the executor given
+        self.timeout = check_timeout(timeout, self.max_workers, foreign)
 
     # --- the call contract ---------------------------------------------------------------
 

@@ -170,3 +170,45 @@ def test_the_timeout_error_pickles():
     assert isinstance(copy, SimulationTimeout) and isinstance(copy, SimulationError)
     assert (copy.seconds, copy.settings, copy.row, str(copy)) == (2.5, {"OR1": 0.5}, 3, str(error))
     assert "{'OR1': 0.5}" in str(error) and "2.5 s" in str(error) and "--timeout" in str(error)
+
+
+class _Client:
+    """What a Dask client offers here: ``get_executor()``."""
+
+    def __init__(self, executor):
+        self.executor = executor
+
+    def get_executor(self):
+        return self.executor
+
+
+def test_an_executor_or_a_client_is_where_the_env_simulates():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from stormbo.engine.pool import as_executor
+
+    with ThreadPoolExecutor(1) as pool:
+        assert as_executor(None) is None and as_executor(pool) is pool
+        assert as_executor(_Client(pool)) is pool
+        workers = Workers(2, pool)
+        assert workers.executor() is pool  # not a process pool of its own
+        assert workers.pool is None
+        copy = pickle.loads(pickle.dumps(workers))  # to another process: without the caller's executor
+        assert copy.foreign is None and copy.max_workers == 2
+    with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor or a Dask client, got int"):
+        as_executor(4)
+
+
+def test_a_cancelled_task_is_a_simulation_error_that_says_so():
+    class Cancelling(Executor):
+        def submit(self, fn, /, *args, **kwargs):
+            from concurrent.futures import Future
+
+            future = Future()
+            future.cancel()  # what a Dask scheduler that went away does to every task
+            future.set_running_or_notify_cancel()  # and tells its waiters, as an executor does
+            return future
+
+    with pytest.raises(SimulationError, match="cancelled by the executor .*scheduler that went away") as info:
+        run_tasks([Task(TWO_BASINS)], Cancelling())
+    assert info.value.completed == {}

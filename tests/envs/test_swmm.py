@@ -424,3 +424,59 @@ def test_a_timeout_stops_a_run_keeps_the_finished_evaluations_and_the_run_resume
     with SWMMEnv(inp, ["OR1", "W1"], OBJECTIVE, max_workers=1) as env:
         result = make_optimizer("random", env, 3, 0, out=out, resume=True, progress=False).run()
     assert len(result.history) == 3
+
+
+def test_a_batch_bo_run_on_a_dask_cluster_is_the_run_on_the_envs_own_processes(dask_client):
+    from stormbo.optim import BayesianOptimization
+
+    options = {"budget": 9, "seed": 3, "q": 2, "num_restarts": 2, "raw_samples": 32, "progress": False}
+    with Theta(executor=dask_client) as env:
+        on_dask = BayesianOptimization(env, **options).run().history
+    with Theta(max_workers=2) as env:
+        own = BayesianOptimization(env, **options).run().history
+    assert len(on_dask) == 9
+    assert on_dask.drop(columns="seconds").equals(own.drop(columns="seconds"))  # bit for bit
+
+
+def test_a_scheduler_that_goes_away_mid_run_is_an_error_and_the_run_resumes(dask_processes, tmp_path):
+    import time
+
+    from distributed import Client
+
+    from stormbo.optim import RandomSearch
+
+    address, _ = dask_processes
+    scheduler = _scheduler_process(address)
+    out = tmp_path / "run"
+    with Client(address, timeout="60s") as client, Theta(executor=client) as env:
+        def kill_when_some_are_saved():
+            deadline = time.time() + 120
+            while time.time() < deadline:
+                log = out / "evaluations.csv"
+                if log.exists() and len(log.read_text().splitlines()) > 3:
+                    break
+                time.sleep(0.02)
+            os.kill(scheduler, signal.SIGKILL)
+
+        killer = threading.Thread(target=kill_when_some_are_saved)
+        killer.start()
+        with pytest.raises(SimulationError, match=r"cancelled by the executor.*evaluations are saved in .*resume"):
+            RandomSearch(env, budget=200, seed=5, out=out, progress=False).run()
+        killer.join()
+    with Theta(max_workers=0) as env:
+        resumed = RandomSearch(env, budget=200, seed=5, out=out, resume=True, progress=False).run().history
+        fresh = RandomSearch(env, budget=200, seed=5, progress=False).run().history
+    assert resumed.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
+
+
+def _scheduler_process(address):
+    """The pid of the `dask scheduler` process listening at ``address`` (tcp://HOST:PORT)."""
+    port = address.rsplit(":", 1)[1]
+    for entry in Path("/proc").iterdir():
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"scheduler" in argv and port.encode() in argv:
+            return int(entry.name)
+    raise LookupError(f"no dask scheduler process at {address}")
