@@ -72,9 +72,8 @@ def optimizer_options(name: str) -> list[Option]:
         init = vars(klass).get("__init__")
         helps.update(docstring_args(klass.__doc__ or ""))
         helps.update(docstring_args(getattr(init, "__doc__", None) or ""))
-    parameters = list(inspect.signature(cls.__init__).parameters.values())[4:]  # self, objective, budget, seed
     options = []
-    for p in parameters:
+    for p in _parameters(cls):
         kind = _kind(p.annotation)
         if (p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL) or p.name in factory.fixed or p.name in RUN_KEYWORDS
                 or kind is None):
@@ -82,6 +81,22 @@ def optimizer_options(name: str) -> list[Option]:
         default = None if p.default is inspect.Parameter.empty else p.default
         options.append(Option(p.name, kind, default, helps.get(p.name, "")))
     return options
+
+
+def _parameters(cls: type) -> list[inspect.Parameter]:
+    """The keywords of ``cls.__init__`` after ``objective, budget, seed``, and those of the
+    ``__init__`` its ``**kwargs`` go on to up the MRO (e.g. a peer's ``q``), each once."""
+    seen, out = set(), []
+    for klass in cls.__mro__:
+        init = vars(klass).get("__init__")
+        if init is None:
+            continue
+        parameters = list(inspect.signature(init).parameters.values())[4:]  # self, objective, budget, seed
+        out += [p for p in parameters if p.name not in seen and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)]
+        seen.update(p.name for p in parameters)
+        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
+            break
+    return out
 
 
 def add_arguments(command: argparse.ArgumentParser, options: dict[str, list[Option]]) -> None:

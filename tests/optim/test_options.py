@@ -31,10 +31,21 @@ def test_the_options_are_the_typed_keywords_of_the_class_but_the_fixed_and_the_r
                     if str(p.annotation).replace(" | None", "") in ("int", "float", "str", "bool")
                     and p.name not in factory.fixed]
         options = optimizer_options(name)
-        assert [o.name for o in options] == expected, name
+        names = [o.name for o in options]
+        assert names[:len(expected)] == expected, name  # the class's own, then those its **kwargs pass on
+        bases = {p for k in cls.__mro__[1:] if "__init__" in vars(k) for p in inspect.signature(k.__init__).parameters}
+        assert set(names[len(expected):]) <= bases, name
         assert all(o.help for o in options), name  # each documented in its Args
     assert "preset" not in [o.name for o in optimizer_options("ga-paper")]  # fixed by the registry
     bo = {o.name: o for o in optimizer_options("bo")}
     assert {"model_options", "out", "initial_X"}.isdisjoint(bo)  # a dict; the run's keywords
     assert (bo["composite"].type, bo["composite"].default, bo["n_init"].type, bo["q"].default) == (bool, None, int, 1)
     assert bo["n_init"].flag == "--n-init"
+
+
+def test_keywords_a_class_passes_on_to_its_base_are_options_too():
+    # TPE's and SMAC's __init__ name their own keywords and pass **kwargs on to Peer's, whose q they take
+    for name in ("tpe", "smac", "hebo"):
+        q = {o.name: o for o in optimizer_options(name)}.get("q")
+        assert q is not None and q.default == 1 and q.help.startswith("Decisions asked"), name
+    assert "out" not in {o.name for o in optimizer_options("tpe")}  # the run's own keywords stay out

@@ -25,7 +25,8 @@ class Ax(Peer):
         objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``).
         budget: Number of evaluations.
         seed: Ax's ``random_seed`` (Sobol's scrambling and BoTorch's restarts).
-        **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`~stormbo.optim.Optimizer`.
+        **kwargs: ``q`` as for :class:`~stormbo.optim.peers.base.Peer`; ``out``, ``resume``,
+            ``progress``, ``initial_X`` as for :class:`~stormbo.optim.Optimizer`.
     """
 
     name = "ax"
@@ -67,12 +68,29 @@ class Ax(Peer):
         finally:
             ROOT_STREAM_HANDLER.setLevel(level)
 
+    def ask_batch(self, client: Any, evaluations: Evaluations, q: int) -> list[tuple[int, list[float]]]:
+        """Ax's own batch: ``get_next_trials(max_trials=q)``, which may give fewer: its
+        strategy moves from Sobol to BoTorch only once the Sobol trials are complete (it then
+        warns, "q trials requested but only k could be generated"; the round is smaller)."""
+        log = logging.getLogger("ax.api.client")
+        log.addFilter(_fewer_trials)
+        try:
+            trials = client.get_next_trials(max_trials=q)
+        finally:
+            log.removeFilter(_fewer_trials)
+        return [(index, [parameters[f"x_{j}"] for j in range(self.dim)]) for index, parameters in trials.items()]
+
     def ask(self, client: Any, evaluations: Evaluations) -> tuple[int, list[float]]:
-        ((index, parameters),) = client.get_next_trials(max_trials=1).items()
-        return index, [parameters[f"x_{j}"] for j in range(self.dim)]
+        ((index, x),) = self.ask_batch(client, evaluations, 1)
+        return index, x
 
     def tell(self, client: Any, index: int, y: float) -> None:
         client.complete_trial(trial_index=index, raw_data={"y": y})
 
     def info(self, client: Any) -> dict:
         return {"generation_strategy": client._generation_strategy.name}  # no public getter in Ax 1.x
+
+
+def _fewer_trials(record: logging.LogRecord) -> bool:
+    """Drop Ax's warning that a batch has fewer trials than asked (the round is smaller)."""
+    return "could be generated" not in record.getMessage()

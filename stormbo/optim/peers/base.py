@@ -8,8 +8,9 @@ through stormbo's evaluation path.
 - The loop: the decisions of ``initial_X`` (if any) told to the peer's optimizer first
   (:meth:`Peer.session`), then until the budget is spent: :meth:`Peer.ask` a decision,
   evaluate it (:class:`~stormbo.optim.evaluations.Evaluations`: bounds, persistence, replay),
-  :meth:`Peer.tell` the result. One decision at a time: a peer is deterministic given its
-  seed and what it has been told, so a resumed run replays.
+  :meth:`Peer.tell` the result; with ``q > 1``, ``q`` decisions asked (:meth:`Peer.ask_batch`),
+  simulated together and told. A peer is deterministic given its seed and what it has been
+  told, so a resumed run replays.
 - The package's version, recorded in the result's ``info`` (``package``, ``version``), with
   what the peer adds (:meth:`Peer.info`).
 """
@@ -24,6 +25,7 @@ import numpy as np
 
 from stormbo.optim.base import BlackBox, Optimizer
 from stormbo.optim.evaluations import Evaluations
+from stormbo.validation import integer
 
 __all__ = ["Peer"]
 
@@ -38,6 +40,7 @@ class Peer(Optimizer):
         objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``).
         budget: Number of evaluations.
         seed: Seed of the peer's optimizer.
+        q: Decisions asked (and simulated in parallel) per round (default 1: one at a time).
         **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`Optimizer`
             (``initial_X`` where ``accepts_initial_X``).
     """
@@ -49,9 +52,13 @@ class Peer(Optimizer):
     #: How to install it.
     install = 'pip install -e ".[peers]"'
 
-    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, **kwargs: Any):
+    def __init__(self, objective: BlackBox, budget: int = 30, seed: int = 0, q: int = 1, **kwargs: Any):
         self.require()
         super().__init__(objective, budget, seed, **kwargs)
+        self.q = integer(q, "q")
+
+    def config(self) -> dict:
+        return {**super().config(), **({"q": self.q} if self.q > 1 else {})}  # q = 1: the run.json of before
 
     @classmethod
     def require(cls) -> None:
@@ -75,6 +82,11 @@ class Peer(Optimizer):
         """The next decision: ``(trial, x)``, the peer's handle of it and ``d`` values."""
         raise NotImplementedError
 
+    def ask_batch(self, state: Any, evaluations: Evaluations, q: int) -> list[tuple[Any, Any]]:
+        """The next ``q`` decisions, ``[(trial, x), ...]``, before any is told: :meth:`ask` ``q``
+        times (a package with a batch proposal of its own overrides this)."""
+        return [self.ask(state, evaluations) for _ in range(q)]
+
     def tell(self, state: Any, trial: Any, y: float) -> None:  # pragma: no cover
         """Report the performance ``y`` of the decision of ``trial``."""
         raise NotImplementedError
@@ -86,8 +98,11 @@ class Peer(Optimizer):
     def _optimize(self, evaluations: Evaluations) -> dict:
         with self.session(evaluations) as state:
             while evaluations.remaining > 0:
-                trial, x = self.ask(state, evaluations)
-                (y,) = evaluations.evaluate(np.atleast_2d(np.asarray(x, dtype=np.float64)))
-                self.tell(state, trial, float(y))
+                asked = self.ask_batch(state, evaluations, evaluations.batch(self.q))
+                if not asked:  # pragma: no cover - a package's bug
+                    raise RuntimeError(f"{self.name} proposed no decision after {evaluations.n} evaluations")
+                y = evaluations.evaluate(np.array([np.asarray(x, dtype=np.float64) for _, x in asked]))
+                for (trial, _), value in zip(asked, y):
+                    self.tell(state, trial, float(value))
             extra = self.info(state)
         return {"package": self.package, "version": version(self.package), **extra}

@@ -34,14 +34,15 @@ __all__ = ["HEBO", "seeded"]
 class HEBO(Peer):
     r"""HEBO with its defaults (a GPyTorch GP, Matérn kernel with ARD, on a Box-Cox or
     Yeo-Johnson transformed output; the MACE acquisition ensemble of EI, PI and UCB optimized
-    by NSGA-II; ``d + 1`` Sobol decisions first), one decision at a time, on the unit cube
-    mapped onto the bounds.
+    by NSGA-II; ``d + 1`` Sobol decisions first), one decision at a time (``q`` at a time:
+    HEBO's own batch, ``suggest(n_suggestions=q)``), on the unit cube mapped onto the bounds.
 
     Args:
         objective: Callable ``n x d -> n x 1`` with ``bounds`` (``2 x d``).
         budget: Number of evaluations.
         seed: Seed of HEBO's Sobol design and of every draw it makes.
-        **kwargs: ``out``, ``resume``, ``progress``, ``initial_X`` as for :class:`~stormbo.optim.Optimizer`.
+        **kwargs: ``q`` as for :class:`~stormbo.optim.peers.base.Peer`; ``out``, ``resume``,
+            ``progress``, ``initial_X`` as for :class:`~stormbo.optim.Optimizer`.
     """
 
     name = "hebo"
@@ -72,11 +73,17 @@ class HEBO(Peer):
         yield optimizer
 
     def ask(self, optimizer: Any, evaluations: Evaluations) -> tuple[Any, np.ndarray]:
+        ((suggestion, x),) = self.ask_batch(optimizer, evaluations, 1)
+        return suggestion, x
+
+    def ask_batch(self, optimizer: Any, evaluations: Evaluations, q: int) -> list[tuple[Any, np.ndarray]]:
+        """HEBO's own batch: ``suggest(n_suggestions=q)`` (its MACE Pareto front sampled)."""
         with seeded(self._seed(evaluations.n)):
-            suggestion = optimizer.suggest(n_suggestions=1)
+            suggestion = optimizer.suggest(n_suggestions=q)
         lower, upper = self.bounds
         unit = suggestion[[f"x_{j}" for j in range(self.dim)]].to_numpy(dtype=np.float64)
-        return suggestion, np.clip(lower + unit * (upper - lower), lower, upper)  # the affine map's rounding only
+        X = np.clip(lower + unit * (upper - lower), lower, upper)  # the affine map's rounding only
+        return [(suggestion.iloc[[i]], X[i]) for i in range(len(X))]
 
     def tell(self, optimizer: Any, suggestion: Any, y: float) -> None:
         optimizer.observe(suggestion, np.array([[y]], dtype=np.float64))

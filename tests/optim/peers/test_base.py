@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from stormbo.optim.peers.base import Peer
-from tests.optim.peers import Bowl
+from tests.optim.peers import Bowl, check_peer
 
 
 class Grid(Peer):
@@ -61,3 +61,41 @@ def test_a_missing_package_says_how_to_install_it_before_anything_runs():
     with pytest.raises(ImportError, match=r'the missing peer needs no-such-package: pip install -e "\.\[peers\]"'):
         Missing(bowl, budget=3)
     assert bowl.calls == 0
+
+
+class Batches(Bowl):
+    """The bowl, recording the size of each batch it is asked to evaluate."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.sizes = []
+
+    def __call__(self, X):
+        self.sizes.append(len(X))
+        return super().__call__(X)
+
+
+def test_the_grid_asked_in_batches_is_the_grid_asked_one_at_a_time():
+    one, batched = Bowl(), Batches()
+    a = Grid(one, budget=7, seed=0, progress=False).run().history
+    b = Grid(batched, budget=7, seed=0, q=3, progress=False).run().history
+    assert batched.sizes == [3, 3, 1]  # the last batch is what the budget leaves
+    assert a.drop(columns="seconds").equals(b.drop(columns="seconds"))  # the toy's decisions ignore what it is told
+    assert "q" not in Grid(one, budget=7).config() and Grid(one, budget=7, q=3).config()["q"] == 3
+
+
+@pytest.mark.parametrize("name, package", [("tpe", "optuna"), ("optuna-gp", "optuna"), ("cmaes", "optuna"),
+                                           ("ax", "ax-platform"), ("hebo", "HEBO"), ("smac", "smac")])
+def test_every_peer_proposes_in_batches_and_resumes(name, package, tmp_path):
+    from stormbo.optim import make_optimizer
+
+    bowl = Batches()
+    result = make_optimizer(name, bowl, 6, 0, q=2, progress=False).run()
+    if name == "ax":  # Ax gives fewer trials while it moves from Sobol to BoTorch (a smaller round)
+        assert max(bowl.sizes) == 2 and sum(bowl.sizes) == 6
+    else:
+        assert bowl.sizes == [2, 2, 2]
+    assert len(result.history) == 6
+    X = result.history[["x_0", "x_1"]].to_numpy()
+    assert len(np.unique(X, axis=0)) == 6  # two different decisions a batch
+    check_peer(name, package, 6, [0], tmp_path, better=None, q=2)  # bounds, version, a cut run resumed bit for bit
