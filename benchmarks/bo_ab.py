@@ -55,6 +55,8 @@ VARIANTS: dict[str, dict | Callable[[Any], dict]] = {
     "mc512": {"mc_samples": 512},
     "tr": {"trust_region": True},  # the acquisition over TuRBO-1's trust region around the best evaluation
     "no-tr": {"trust_region": False},  # over the whole box
+    # BO in batches: q decisions an iteration (qLogEI), simulated together (benchmarks/batch.py)
+    **{f"q{q}": {"q": q} for q in (2, 4, 8)},
     # less work an iteration (the time rule of benchmarks/optim.py): half the fit's steps, half the restarts and raw samples
     "tr-lean": {"trust_region": True, "composite_fit_steps": 75, "num_restarts": 5, "raw_samples": 256,
                 "acquisition_maxiter": 50},

@@ -44,13 +44,16 @@ PROBLEMS: dict[str, Problem] = {
     "gamma-depth-rule": Problem("closed-loop", 12, 60, 10, "gamma", "depth-rule"),
     "epsilon-constant-flow": Problem("closed-loop", 11, 100, 5, "epsilon", "constant-flow"),
     "epsilon-equal-filling": Problem("closed-loop", 13, 100, 5, "epsilon", "equal-filling"),
+    # BO in batches (benchmarks/batch.py): 64 simulations, 8 rounds of 8
+    "gamma-64": Problem("static", 4, 64, 10, "gamma"),
+    "epsilon-64": Problem("static", 11, 64, 5, "epsilon"),
     # synthetic cliffs (plain numpy): with their plateaus as terms, and as one scalar
     **{name: Problem("synthetic", d, 30, 20) for name, (_, d) in SYNTHETIC.items()},
 }
 #: Problems run when none are named (epsilon's only when named: hours a seed).
 DEFAULT_SUITE = ["theta", "gamma", "zeta", "alpha", "theta-depth-rule", "gamma-schedule", "gamma-depth-rule",
                  "ackley5c", "basins6c", "levy8c"]
-EXPENSIVE = ["epsilon", "epsilon-constant-flow", "epsilon-equal-filling"]
+EXPENSIVE = ["epsilon", "epsilon-constant-flow", "epsilon-equal-filling", "epsilon-64"]
 
 
 def make_problem(name: str) -> Any:
