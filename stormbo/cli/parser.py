@@ -61,9 +61,8 @@ def parser(options: dict[str, list] | None = None) -> argparse.ArgumentParser:
     optimize.add_argument("--workers", type=int, default=None,
                           help="simulation processes (default: cores); with --scheduler local, the cluster's")
     optimize.add_argument("--scheduler", default=None,
-                          help="simulate on a Dask cluster: the address of its scheduler (tcp://HOST:8786; its workers "
-                               "must read the .inp at the same path), or `local` for an embedded one of --workers "
-                               "processes (default: the run's own processes)")
+                          help="simulate on a Dask cluster: the address of its scheduler (tcp://HOST:8786), or `local` "
+                               "for an embedded one of --workers processes (default: the run's own processes)")
     optimize.add_argument("--policy", default=None, help=POLICY_HELP)
     optimize.add_argument("--timeout", type=float, default=None,
                           help="seconds one simulation may take at most (default: no limit)")

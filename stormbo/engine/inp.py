@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 
 from stormbo.engine.errors import SimulationError
 
-__all__ = ["Network", "read_network", "write_rain", "sections", "tokens", "set_end", "hhmm", "private_copy",
+__all__ = ["Network", "read_network", "write_rain", "sections", "tokens", "set_end", "hhmm", "private_copy", "self_contained",
            "set_option", "cap_column", "resolve_inp"]
 
 _LINK_SECTIONS = {"CONDUITS": "conduit", "ORIFICES": "orifice", "WEIRS": "weir",
@@ -329,6 +329,15 @@ def private_copy(inp: str, edit: Callable[[list[str]], list[str]], owner: object
     path = Path(tmp) / source.name
     path.write_text("\n".join(edit(source.read_text().splitlines())) + "\n")
     return str(path)
+
+
+def self_contained(lines: Sequence[str]) -> bool:
+    """Whether a network names no file of its own: no ``FILE`` entry (a rain gage's, a time
+    series') and nothing in a ``[FILES]`` section; such a network can be simulated from its text alone."""
+    where = sections(lines)
+    if any(tokens(lines[i]) for i in where.get("FILES", [])):
+        return False
+    return not any(word.upper() == "FILE" for line in lines for word in tokens(line))
 
 
 def set_option(lines: Sequence[str], key: str, value: str) -> list[str]:

@@ -62,6 +62,9 @@ class Task:
             None (the settings are held). Each run uses a fresh copy of it.
         params: The policy's decision (``n_params`` values in [0, 1]).
         control_step: Seconds between the policy's control steps.
+        inp_text: The ``.inp``'s text, or None. When given, the run simulates a copy of it
+            written to its private directory (named as ``inp``) instead of reading ``inp``:
+            a worker on another machine needs no access to the file.
     """
 
     inp: str
@@ -73,6 +76,7 @@ class Task:
     policy: Any = None
     params: tuple[float, ...] = ()
     control_step: float = 900.0
+    inp_text: str | None = None
 
 
 @dataclass
@@ -160,7 +164,7 @@ def _simulate(task, reads, final_reads, tmp, with_time, gate):
     rpt, out = os.path.join(tmp, "run.rpt"), os.path.join(tmp, "run.out")
     opened = False
     try:
-        swmm.swmm_open(resolve_inp(task.inp), rpt, out)
+        swmm.swmm_open(_network(task, tmp), rpt, out)
         opened = True
         swmm.swmm_start(0)
         for link, setting in task.settings.items():
@@ -226,6 +230,15 @@ def _simulate(task, reads, final_reads, tmp, with_time, gate):
         series.update(control.targets(steps))
     elapsed = np.frombuffer(times, dtype=np.float64)
     return series, final, steps, elapsed, start, continuity, warnings, flooding
+
+
+def _network(task: Task, tmp: str) -> str:
+    """The path SWMM opens: the task's file, or its shipped text written into ``tmp``."""
+    if task.inp_text is None:
+        return resolve_inp(task.inp)
+    path = Path(tmp) / Path(resolve_inp(task.inp) if task.inp.startswith("pystorms:") else task.inp).name
+    path.write_text(task.inp_text)
+    return str(path)
 
 
 def _gated(reads):

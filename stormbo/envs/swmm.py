@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from stormbo.engine.inp import private_copy, read_network, resolve_inp, set_option
+from stormbo.engine.inp import private_copy, read_network, resolve_inp, self_contained, set_option
 from stormbo.engine.policy import Policy, Static
 from stormbo.engine.pool import Workers, as_executor, check_timeout, run_tasks
 from stormbo.engine.run import Result, Task, check_inp
@@ -116,9 +116,9 @@ class SWMMEnv(OneDecision):
             best effort (:func:`~stormbo.engine.pool.run_tasks`).
         executor: Where every simulation of the env runs instead of its own processes: a
             ``concurrent.futures.Executor`` or a Dask client (``distributed.Client``: its
-            ``get_executor()``, each simulation a task of the cluster; its workers must read
-            the ``.inp`` at the same path, and run one task at a time each, e.g.
-            ``--nthreads 1``). A call's own ``executor=`` still wins. A worker lost mid-run is
+            ``get_executor()``, each simulation a task of the cluster, carrying the network's
+            text: its workers need not see the file, unless it names files of its own;
+            one task at a time a worker, e.g. ``--nthreads 1``). A call's own ``executor=`` still wins. A worker lost mid-run is
             Dask's to retry elsewhere; a scheduler that goes away cancels the tasks, which is a
             ``SimulationError`` (an optimizer's finished evaluations are saved). Not sent
             along when the env goes to another process.
@@ -341,8 +341,22 @@ class SWMMEnv(OneDecision):
         if self.reapply:  # hold the decision against SWMM's own switching (see ``overridden``)
             tasks = [dataclasses.replace(t, reapply=True) for t in tasks]
         if executor is not None:
-            return run_tasks(tasks, executor, callback, timeout=self.timeout)
+            return run_tasks(self._shipped(tasks), executor, callback, timeout=self.timeout)
+        if self._workers.foreign is not None:
+            return run_tasks(self._shipped(tasks), self._workers.foreign, callback, timeout=self.timeout)
         return run_tasks(tasks, self._workers.executor(), callback, self._workers, timeout=self.timeout)
+
+    def _shipped(self, tasks: list[Task]) -> list[Task]:
+        """The tasks for an executor of the caller's, which may run them on other machines:
+        each carries its network's text (read at the first call), so no worker reads our files,
+        unless the network names files of its own (rain or inflow files, a ``[FILES]`` entry),
+        which the workers must then read where the network says."""
+        texts = self.__dict__.setdefault("_texts", {})  # read once per file and env
+        for task in tasks:
+            if task.inp not in texts:
+                text = Path(resolve_inp(task.inp)).read_text()
+                texts[task.inp] = text if self_contained(text.splitlines()) else None
+        return [dataclasses.replace(t, inp_text=texts[t.inp]) for t in tasks]
 
     def close(self) -> None:
         """Stop the env's worker processes (a later call starts new ones)."""

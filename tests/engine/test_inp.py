@@ -4,7 +4,7 @@ from pathlib import Path
 import pytest
 from swmm.toolkit import shared_enum
 
-from stormbo.engine.inp import hhmm, read_network, resolve_inp, sections, set_end, tokens, write_rain
+from stormbo.engine.inp import hhmm, read_network, resolve_inp, sections, self_contained, set_end, tokens, write_rain
 from stormbo.engine.readings import swmm as _swmm
 from stormbo.engine.run import _LOCK, check_inp
 
@@ -128,3 +128,12 @@ def test_read_network_finds_what_would_switch_a_link(tmp_path):
     assert net.rules == {"1": ["R1", "R2"], "8": ["R2"]}
     assert net.overrides("1") == ["rule R1 of [CONTROLS]", "rule R2 of [CONTROLS]"] and net.overrides("2") == []
     assert read_network(THETA).rules == {} and read_network(THETA).pump_switches == {}
+
+
+def test_a_network_that_names_a_file_is_not_self_contained():
+    gamma = Path(resolve_inp("pystorms:gamma")).read_text().splitlines()
+    assert self_contained(gamma)  # its rain is a time series in the file ("RptFile" in a comment only)
+    gage = ["[RAINGAGES]", ";;Name Format Interval SCF Source", "RG1 INTENSITY 0:15 1.0 FILE rain.dat RG1 IN"]
+    assert not self_contained(gamma + gage)
+    assert not self_contained(gamma + ["[FILES]", "USE HOTSTART start.hsf"])
+    assert self_contained(gamma + ["[FILES]", ";; none"])

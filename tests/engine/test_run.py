@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -190,3 +192,11 @@ def test_a_flooded_step_the_gate_misses_makes_the_run_read_every_step(monkeypatc
     monkeypatch.setattr(engine_readings.swmm, "system_get_routing_totals", real)
     for r in flooding:
         assert np.array_equal(result.series[r], plain[r])
+
+
+def test_a_task_carrying_its_networks_text_needs_no_file(tmp_path):
+    task = Theta()._task(np.array([0.3, 0.7]))
+    text = Path(resolve_inp(task.inp)).read_text()
+    shipped = Task(str(tmp_path / "elsewhere" / "theta.inp"), task.settings, task.objective, inp_text=text)
+    assert run(shipped).value == run(task).value  # bit for bit, from a path that does not exist here
+    assert not (tmp_path / "elsewhere").exists()

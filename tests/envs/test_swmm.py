@@ -480,3 +480,21 @@ def _scheduler_process(address):
         if b"scheduler" in argv and port.encode() in argv:
             return int(entry.name)
     raise LookupError(f"no dask scheduler process at {address}")
+
+
+def test_on_a_cluster_the_workers_need_not_read_the_network_file(dask_client, tmp_path):
+    import shutil
+
+    from stormbo.optim import RandomSearch
+
+    mine = tmp_path / "theta.inp"
+    shutil.copy(resolve_inp("pystorms:theta"), mine)
+    reference = Theta()
+    with SWMMEnv(mine, reference.controls, reference.objective, executor=dask_client) as env:
+        first = env.values(np.full((1, 2), 0.5))  # the env reads the network's text once
+        mine.rename(tmp_path / "gone.inp")  # the runs get the text, not the path
+        on_dask = RandomSearch(env, budget=3, seed=1, progress=False).run().history
+    with Theta(max_workers=0) as env:
+        here = RandomSearch(env, budget=3, seed=1, progress=False).run().history
+        assert first.tolist() == env.values(np.full((1, 2), 0.5)).tolist()
+    assert on_dask["y"].tolist() == here["y"].tolist()
