@@ -31,7 +31,7 @@ from stormbo.experiments.store import find, read, rows
 from stormbo.optim.bo import BayesianOptimization, default_n_init
 
 ROOT = Path(__file__).resolve().parents[1]
-SWMM = [name for name, p in PROBLEMS.items() if p.kind != "synthetic"]
+SWMM = [name for name, p in PROBLEMS.items() if p.kind != "synthetic" and not name.endswith("-64")]  # not the batch runs' copies
 
 
 def limit(sim: float) -> float:
