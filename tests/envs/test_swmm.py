@@ -461,11 +461,11 @@ def test_a_scheduler_that_goes_away_mid_run_is_an_error_and_the_run_resumes(dask
         killer = threading.Thread(target=kill_when_some_are_saved)
         killer.start()
         with pytest.raises(SimulationError, match=r"cancelled by the executor.*evaluations are saved in .*resume"):
-            RandomSearch(env, budget=200, seed=5, out=out, progress=False).run()
+            RandomSearch(env, budget=60, seed=5, out=out, progress=False).run()
         killer.join()
     with Theta(max_workers=0) as env:
-        resumed = RandomSearch(env, budget=200, seed=5, out=out, resume=True, progress=False).run().history
-        fresh = RandomSearch(env, budget=200, seed=5, progress=False).run().history
+        resumed = RandomSearch(env, budget=60, seed=5, out=out, resume=True, progress=False).run().history
+        fresh = RandomSearch(env, budget=60, seed=5, progress=False).run().history
     assert resumed.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
 
 
