@@ -5,7 +5,7 @@
     python benchmarks/fidelity.py --scenario epsilon --table-only
 
 A fidelity is an edit of the network's ``[OPTIONS]``: a coarser routing step (``ROUTING_STEP``
-x2, x4: SWMM's variable step is capped there), a coarser report step (``REPORT_STEP`` x4:
+x2, x4: SWMM's variable step is capped there; the report step raised to it where shorter), a coarser report step (``REPORT_STEP`` x4:
 fewer writes of the binary output), a shorter simulated window (the first half of the
 simulation: the objective then misses what happens after it). The same ``--decisions`` random
 decisions (Sobol, ``--seed``) are simulated at every fidelity, one process, one at a time;
@@ -62,11 +62,18 @@ def _duration_minutes(lines: list[str]) -> float:
     return (when("END_DATE", "END_TIME") - when("START_DATE", "START_TIME")).total_seconds() / 60.0
 
 
+def _routing(lines: list[str], factor: float) -> list[str]:
+    """The routing step times ``factor``, the report step raised to it if shorter (SWMM's error 195)."""
+    step = factor * _seconds(_option(lines, "ROUTING_STEP"))
+    lines = set_option(lines, "ROUTING_STEP", _hms(step))
+    return set_option(lines, "REPORT_STEP", _hms(max(step, _seconds(_option(lines, "REPORT_STEP")))))
+
+
 #: name -> edit of the network's lines
 FIDELITIES = {
     "full": lambda lines: lines,
-    "routing x2": lambda lines: set_option(lines, "ROUTING_STEP", _hms(2 * _seconds(_option(lines, "ROUTING_STEP")))),
-    "routing x4": lambda lines: set_option(lines, "ROUTING_STEP", _hms(4 * _seconds(_option(lines, "ROUTING_STEP")))),
+    "routing x2": lambda lines: _routing(lines, 2.0),
+    "routing x4": lambda lines: _routing(lines, 4.0),
     "report x4": lambda lines: set_option(lines, "REPORT_STEP", _hms(4 * _seconds(_option(lines, "REPORT_STEP")))),
     "first half": lambda lines: set_end(lines, _duration_minutes(lines) / 2.0),
 }
