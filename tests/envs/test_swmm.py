@@ -498,3 +498,35 @@ def test_on_a_cluster_the_workers_need_not_read_the_network_file(dask_client, tm
         here = RandomSearch(env, budget=3, seed=1, progress=False).run().history
         assert first.tolist() == env.values(np.full((1, 2), 0.5)).tolist()
     assert on_dask["y"].tolist() == here["y"].tolist()
+
+
+def test_a_worker_lost_mid_run_is_retried_and_each_evaluation_logged_once(dask_processes, tmp_path):
+    import time
+
+    import pandas as pd
+    from distributed import Client
+
+    from stormbo.optim import RandomSearch
+
+    address, workers = dask_processes
+    out = tmp_path / "run"
+    with Client(address, timeout="60s") as client, Theta(executor=client) as env:
+        def kill_one_worker_when_some_are_saved():
+            deadline = time.time() + 120
+            while time.time() < deadline:
+                log = out / "evaluations.csv"
+                if log.exists() and len(log.read_text().splitlines()) > 3:
+                    break
+                time.sleep(0.02)
+            workers[0].send_signal(signal.SIGKILL)
+
+        killer = threading.Thread(target=kill_one_worker_when_some_are_saved)
+        killer.start()
+        history = RandomSearch(env, budget=40, seed=6, out=out, progress=False).run().history
+        killer.join()
+    assert workers[0].poll() is not None  # the worker was killed during the run
+    log = pd.read_csv(out / "evaluations.csv")
+    assert sorted(log["evaluation"]) == list(range(1, 41))  # every evaluation once: none lost, none twice
+    with Theta(max_workers=0) as env:
+        fresh = RandomSearch(env, budget=40, seed=6, progress=False).run().history
+    assert history.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
