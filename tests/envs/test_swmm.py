@@ -439,7 +439,6 @@ def test_a_batch_bo_run_on_a_dask_cluster_is_the_run_on_the_envs_own_processes(d
 
 
 def test_a_scheduler_that_goes_away_mid_run_is_an_error_and_the_run_resumes(dask_processes, tmp_path):
-    import time
 
     from distributed import Client
 
@@ -449,17 +448,7 @@ def test_a_scheduler_that_goes_away_mid_run_is_an_error_and_the_run_resumes(dask
     scheduler = _scheduler_process(address)
     out = tmp_path / "run"
     with Client(address, timeout="60s") as client, Theta(executor=client) as env:
-        def kill_when_some_are_saved():
-            deadline = time.time() + 120
-            while time.time() < deadline:
-                log = out / "evaluations.csv"
-                if log.exists() and len(log.read_text().splitlines()) > 3:
-                    break
-                time.sleep(0.02)
-            os.kill(scheduler, signal.SIGKILL)
-
-        killer = threading.Thread(target=kill_when_some_are_saved)
-        killer.start()
+        killer = _once_saved(out, lambda: os.kill(scheduler, signal.SIGKILL))
         with pytest.raises(SimulationError, match=r"cancelled by the executor.*evaluations are saved in .*resume"):
             RandomSearch(env, budget=60, seed=5, out=out, progress=False).run()
         killer.join()
@@ -501,7 +490,6 @@ def test_on_a_cluster_the_workers_need_not_read_the_network_file(dask_client, tm
 
 
 def test_a_worker_lost_mid_run_is_retried_and_each_evaluation_logged_once(dask_processes, tmp_path):
-    import time
 
     import pandas as pd
     from distributed import Client
@@ -511,17 +499,7 @@ def test_a_worker_lost_mid_run_is_retried_and_each_evaluation_logged_once(dask_p
     address, workers = dask_processes
     out = tmp_path / "run"
     with Client(address, timeout="60s") as client, Theta(executor=client) as env:
-        def kill_one_worker_when_some_are_saved():
-            deadline = time.time() + 120
-            while time.time() < deadline:
-                log = out / "evaluations.csv"
-                if log.exists() and len(log.read_text().splitlines()) > 3:
-                    break
-                time.sleep(0.02)
-            workers[0].send_signal(signal.SIGKILL)
-
-        killer = threading.Thread(target=kill_one_worker_when_some_are_saved)
-        killer.start()
+        killer = _once_saved(out, lambda: workers[0].send_signal(signal.SIGKILL))
         history = RandomSearch(env, budget=40, seed=6, out=out, progress=False).run().history
         killer.join()
     assert workers[0].poll() is not None  # the worker was killed during the run
@@ -530,3 +508,21 @@ def test_a_worker_lost_mid_run_is_retried_and_each_evaluation_logged_once(dask_p
     with Theta(max_workers=0) as env:
         fresh = RandomSearch(env, budget=40, seed=6, progress=False).run().history
     assert history.drop(columns="seconds").equals(fresh.drop(columns="seconds"))
+
+
+def _once_saved(out, action, rows=3):
+    """A started thread that calls ``action()`` once the run in ``out`` has saved more than ``rows`` evaluations."""
+    import time
+
+    def wait_then_act():
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            log = out / "evaluations.csv"
+            if log.exists() and len(log.read_text().splitlines()) > rows:
+                break
+            time.sleep(0.02)
+        action()
+
+    thread = threading.Thread(target=wait_then_act)
+    thread.start()
+    return thread
