@@ -94,9 +94,9 @@ class Workers:
         pool: The ``ProcessPoolExecutor``, or None before the first use (and after
             :meth:`close`, or after a worker died or was killed for a timeout: the next use
             starts a new one).
-        foreign: An executor of the caller's (e.g. a Dask client's) that :meth:`executor`
-            returns instead of the pool, or None. It stays in this process: a copy of the
-            workers sent to another process has none.
+        foreign: An executor of the caller's (e.g. a Dask client's) on which the env runs
+            its simulations instead of the pool, or None. It stays in this process: a copy of
+            the workers sent to another process has none.
     """
 
     def __init__(self, max_workers: int, foreign: Executor | None = None):
@@ -108,9 +108,8 @@ class Workers:
         self._lock = threading.Lock()  # one reader of the pipe at a time
 
     def executor(self) -> Executor:
-        """The executor to submit to: the foreign one, the pool (started if needed), or :data:`INLINE`."""
-        if self.foreign is not None:
-            return self.foreign
+        """The executor to submit to: the pool (started if needed), or :data:`INLINE` (the
+        foreign one, if any, is the caller's to use)."""
         if self.max_workers == 0:
             return INLINE
         if self.pool is None or getattr(self.pool, "_broken", False):

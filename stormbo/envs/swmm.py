@@ -208,6 +208,7 @@ class SWMMEnv(OneDecision):
         self.max_workers = (os.cpu_count() or 1) if max_workers is None else max_workers
         foreign = as_executor(executor)
         self._workers = Workers(self.max_workers, foreign)  #: the env's own worker processes, or the executor given
+        self._texts: dict[str, str | None] = {}  #: the networks' texts shipped to a caller's executor, by path
         self.timeout = check_timeout(timeout, self.max_workers, foreign)
 
     # --- the call contract ---------------------------------------------------------------
@@ -351,7 +352,7 @@ class SWMMEnv(OneDecision):
         each carries its network's text (read at the first call), so no worker reads our files,
         unless the network names files of its own (rain or inflow files, a ``[FILES]`` entry),
         which the workers must then read where the network says."""
-        texts = self.__dict__.setdefault("_texts", {})  # read once per file and env
+        texts = self._texts
         for task in tasks:
             if task.inp not in texts:
                 text = Path(resolve_inp(task.inp)).read_text()

@@ -191,8 +191,7 @@ def test_an_executor_or_a_client_is_where_the_env_simulates():
         assert as_executor(None) is None and as_executor(pool) is pool
         assert as_executor(_Client(pool)) is pool
         workers = Workers(2, pool)
-        assert workers.executor() is pool  # not a process pool of its own
-        assert workers.pool is None
+        assert workers.foreign is pool and workers.pool is None  # no process pool of its own started
         copy = pickle.loads(pickle.dumps(workers))  # to another process: without the caller's executor
         assert copy.foreign is None and copy.max_workers == 2
     with pytest.raises(TypeError, match="executor must be a concurrent.futures.Executor or a Dask client, got int"):
